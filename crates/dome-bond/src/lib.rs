@@ -1,0 +1,1 @@
+//! dome-bond: arriving with its issue.

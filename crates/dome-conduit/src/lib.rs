@@ -1,0 +1,1 @@
+//! dome-conduit: arriving with its issue.

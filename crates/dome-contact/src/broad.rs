@@ -1,0 +1,196 @@
+//! Broad phase: a Verlet neighbour list with a skin, built with parry2d's
+//! BVH over inflated AABBs.
+//!
+//! Every leaf is a disk's AABB grown by `R + skin/2`. After a build, as long
+//! as no particle has moved more than `skin/2`, any pair now touching was
+//! closer than `R₁ + R₂ + skin` at the build and is in the list: the list
+//! never misses a contact, and is rebuilt only every few dozen steps.
+
+use glam::DVec2;
+use parry2d_f64::bounding_volume::Aabb;
+use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhWorkspace};
+
+use crate::particles::Body;
+use crate::wall::Segment;
+
+/// Candidate pairs and wall contacts, sorted, with CSR indices for the
+/// deterministic per-particle gather.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct NeighbourList {
+    /// Candidate pairs as `(i << 32) | j`, `i < j`, sorted.
+    pub keys: Vec<u64>,
+    /// Pairs whose first particle is `p`: `row_start[p]..row_start[p + 1]`.
+    pub row_start: Vec<u32>,
+    /// Pairs whose second particle is `p`: `col_pairs[col_start[p]..col_start[p + 1]]`,
+    /// in increasing pair order.
+    pub col_start: Vec<u32>,
+    /// See `col_start`.
+    pub col_pairs: Vec<u32>,
+    /// Candidate particle–segment contacts as `(particle << 32) | segment`, sorted.
+    pub wall_keys: Vec<u64>,
+    /// Positions at the last build, for the half-skin test.
+    pub position_at_build: Vec<DVec2>,
+}
+
+/// Split a pair key.
+#[inline(always)]
+pub(crate) fn unpack(key: u64) -> (usize, usize) {
+    ((key >> 32) as usize, (key & 0xffff_ffff) as usize)
+}
+
+/// Build a pair key.
+#[inline(always)]
+pub(crate) fn pack(a: usize, b: usize) -> u64 {
+    ((a as u64) << 32) | b as u64
+}
+
+/// The parry2d trees and their reusable workspace.
+#[derive(Default)]
+pub(crate) struct BroadPhase {
+    particles: Bvh,
+    walls: Bvh,
+    workspace: BvhWorkspace,
+    /// Leaves in `particles` (a removal forces a fresh tree).
+    leaves: usize,
+    /// Whether `particles` must be rebuilt from scratch.
+    stale_tree: bool,
+    /// Whether the wall tree must be rebuilt.
+    stale_walls: bool,
+    scratch: Vec<u64>,
+}
+
+impl std::fmt::Debug for BroadPhase {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BroadPhase")
+            .field("leaves", &self.leaves)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Clone for BroadPhase {
+    /// The trees are caches: a clone starts from scratch and rebuilds them.
+    fn clone(&self) -> Self {
+        Self {
+            stale_tree: true,
+            stale_walls: true,
+            ..Self::default()
+        }
+    }
+}
+
+fn disk_aabb(b: &Body, grow: f64) -> Aabb {
+    let h = DVec2::splat(b.radius + grow);
+    Aabb::new(b.position - h, b.position + h)
+}
+
+impl BroadPhase {
+    /// Forget the particle tree (after removals renumber the leaves).
+    pub fn invalidate_particles(&mut self) {
+        self.stale_tree = true;
+    }
+
+    /// Forget the wall tree (after a wall was added).
+    pub fn invalidate_walls(&mut self) {
+        self.stale_walls = true;
+    }
+
+    /// Rebuild `list` for `bodies` and `segments` with the given skin.
+    pub fn build(
+        &mut self,
+        bodies: &[Body],
+        segments: &[Segment],
+        skin: f64,
+        list: &mut NeighbourList,
+    ) {
+        let half = 0.5 * skin;
+        let n = bodies.len();
+        if self.stale_tree || n < self.leaves {
+            let leaves: Vec<Aabb> = bodies.iter().map(|b| disk_aabb(b, half)).collect();
+            self.particles = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
+            self.stale_tree = false;
+        } else {
+            for (i, b) in bodies.iter().enumerate() {
+                self.particles
+                    .insert_or_update_partially(disk_aabb(b, half), i as u32, 0.0);
+            }
+            self.particles.refit(&mut self.workspace);
+        }
+        self.leaves = n;
+
+        // Pairs: AABB overlaps from the tree, kept if the disks are within the skin.
+        let keys = &mut self.scratch;
+        keys.clear();
+        self.particles
+            .traverse_bvtt_single_tree::<false>(&mut self.workspace, &mut |a, b| {
+                let (a, b) = (a.min(b) as usize, a.max(b) as usize);
+                let (p, q) = (&bodies[a], &bodies[b]);
+                let reach = p.radius + q.radius + skin;
+                if (q.position - p.position).length_squared() < reach * reach {
+                    keys.push(pack(a, b));
+                }
+            });
+        keys.sort_unstable();
+        keys.dedup();
+        std::mem::swap(&mut list.keys, keys);
+
+        // Walls: particle tree against segment tree.
+        if self.stale_walls {
+            let leaves: Vec<Aabb> = segments
+                .iter()
+                .map(|s| {
+                    let (a, b) = (s.a, s.b());
+                    Aabb::new(a.min(b) - DVec2::splat(half), a.max(b) + DVec2::splat(half))
+                })
+                .collect();
+            self.walls = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
+            self.stale_walls = false;
+        }
+        list.wall_keys.clear();
+        if !segments.is_empty() && n > 0 {
+            for (p, s) in self
+                .particles
+                .leaf_pairs(&self.walls, |a, b| a.intersects(b))
+            {
+                let (p, s) = (p as usize, s as usize);
+                let b = &bodies[p];
+                if segments[s].distance(b.position) < b.radius + skin {
+                    list.wall_keys.push(pack(p, s));
+                }
+            }
+            list.wall_keys.sort_unstable();
+            list.wall_keys.dedup();
+        }
+
+        list.position_at_build.clear();
+        list.position_at_build
+            .extend(bodies.iter().map(|b| b.position));
+        list.index(n);
+    }
+}
+
+impl NeighbourList {
+    /// Rebuild the CSR indices from `keys` for `n` particles.
+    pub fn index(&mut self, n: usize) {
+        self.row_start.clear();
+        self.row_start.resize(n + 1, 0);
+        self.col_start.clear();
+        self.col_start.resize(n + 1, 0);
+        for &k in &self.keys {
+            let (i, j) = unpack(k);
+            self.row_start[i + 1] += 1;
+            self.col_start[j + 1] += 1;
+        }
+        for p in 0..n {
+            self.row_start[p + 1] += self.row_start[p];
+            self.col_start[p + 1] += self.col_start[p];
+        }
+        self.col_pairs.clear();
+        self.col_pairs.resize(self.keys.len(), 0);
+        let mut fill: Vec<u32> = self.col_start[..n].to_vec();
+        for (k, &key) in self.keys.iter().enumerate() {
+            let (_, j) = unpack(key);
+            self.col_pairs[fill[j] as usize] = k as u32;
+            fill[j] += 1;
+        }
+    }
+}

@@ -1,0 +1,1167 @@
+//! The engine: one explicit time step of soft-particle dynamics.
+//!
+//! A step is velocity Verlet (the central-difference scheme written with
+//! half-step velocities), as LAMMPS's `nve/sphere` and PFC do it:
+//! 1. half kick and drift: `v += ½Δt F/m`, `x += Δt v` (and the same for rotation);
+//! 2. neighbour list rebuilt if some particle moved more than half the skin;
+//! 3. forces: contact pairs in parallel into a pair-indexed buffer, then
+//!    gathered per particle in pair order (bit-identical for any thread
+//!    count), walls, gravity, external loads, extra force hooks;
+//! 4. local damping and the second half kick;
+//! 5. blow-up checks.
+
+use glam::DVec2;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::broad::{pack, unpack, BroadPhase, NeighbourList};
+use crate::error::{finite, non_negative, positive, BlowUp, BlowUpQuantity, ContactError};
+use crate::law::{ContactModel, LawCoefficients};
+use crate::particles::{Body, ParticleSpec, Particles};
+use crate::wall::{Segment, Wall};
+
+/// Pairs per parallel work unit. Fixed, so the arithmetic never depends on
+/// the number of threads.
+const PAIR_CHUNK: usize = 4096;
+/// Particles per parallel work unit.
+const PARTICLE_CHUNK: usize = 2048;
+
+/// How the time step is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum TimeStep {
+    /// A fraction of the estimated critical step, resolved at the first step.
+    Fraction(f64),
+    /// A fixed step (s), refused if above `max_fraction` × critical.
+    Fixed(f64),
+    /// A fixed step (s) run without the up-front check: for studying
+    /// instability. Blow-up detection still stops the run.
+    Unchecked(f64),
+}
+
+/// Bounds beyond which a run is declared blown up.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BlowUpLimits {
+    /// Largest overlap allowed, as a fraction of the smaller radius.
+    pub max_overlap_ratio: f64,
+    /// Steps between kinetic-energy checks.
+    pub energy_check_interval: u64,
+    /// Consecutive checks at which kinetic energy at least doubled that
+    /// count as unbounded growth (exponential growth, not the t² of free fall).
+    pub energy_doublings: u32,
+}
+
+impl Default for BlowUpLimits {
+    fn default() -> Self {
+        Self {
+            max_overlap_ratio: 0.5,
+            energy_check_interval: 10,
+            energy_doublings: 8,
+        }
+    }
+}
+
+/// Settings of the engine.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EngineConfig {
+    /// Out-of-plane thickness `t` of every disk (m): mass `ρπR²t`.
+    pub thickness: f64,
+    /// Gravitational acceleration (m/s²).
+    pub gravity: DVec2,
+    /// Neighbour-list skin (m).
+    pub skin: f64,
+    /// PFC local non-viscous damping coefficient `α ∈ [0, 1)`:
+    /// `F ← F − α |F| sign(v)` per component. 0 turns it off.
+    pub local_damping: f64,
+    /// The time step.
+    pub time_step: TimeStep,
+    /// Largest `Δt / Δt_crit` a fixed step may have.
+    pub max_step_fraction: f64,
+    /// Blow-up detection bounds.
+    pub blow_up: BlowUpLimits,
+}
+
+impl Default for EngineConfig {
+    /// Thickness 1 m, gravity 9.81 m/s² down, skin 0.5 m, local damping 0.7
+    /// (PFC's default), step 0.2 × critical.
+    fn default() -> Self {
+        Self {
+            thickness: 1.0,
+            gravity: DVec2::new(0.0, -9.81),
+            skin: 0.5,
+            local_damping: 0.7,
+            time_step: TimeStep::Fraction(0.2),
+            max_step_fraction: 1.0,
+            blow_up: BlowUpLimits::default(),
+        }
+    }
+}
+
+impl EngineConfig {
+    /// Check every field.
+    pub fn validate(&self) -> Result<(), ContactError> {
+        positive("config.thickness", self.thickness)?;
+        finite("config.gravity.x", self.gravity.x)?;
+        finite("config.gravity.y", self.gravity.y)?;
+        positive("config.skin", self.skin)?;
+        let a = self.local_damping;
+        if !(a.is_finite() && (0.0..1.0).contains(&a)) {
+            return Err(ContactError::InvalidValue {
+                field: "config.local_damping",
+                value: a,
+                allowed: "in [0, 1)",
+            });
+        }
+        match self.time_step {
+            TimeStep::Fraction(f) => positive("config.time_step.fraction", f).map(|_| ())?,
+            TimeStep::Fixed(dt) | TimeStep::Unchecked(dt) => {
+                positive("config.time_step", dt).map(|_| ())?
+            }
+        }
+        positive("config.max_step_fraction", self.max_step_fraction)?;
+        positive(
+            "config.blow_up.max_overlap_ratio",
+            self.blow_up.max_overlap_ratio,
+        )?;
+        if self.blow_up.energy_check_interval == 0 {
+            return Err(ContactError::InvalidValue {
+                field: "config.blow_up.energy_check_interval",
+                value: 0.0,
+                allowed: ">= 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Why a step did not complete.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// The set-up is invalid (e.g. the time step is above the stable limit).
+    #[error(transparent)]
+    Invalid(#[from] ContactError),
+    /// The numbers stopped being physical.
+    #[error(transparent)]
+    BlowUp(#[from] BlowUp),
+}
+
+/// Per-contact history carried across steps and neighbour-list rebuilds.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ContactHistory {
+    /// Accumulated tangential spring displacement (m), along `perp(n)`.
+    pub shear: f64,
+    /// The contact carries an intact contact bond.
+    pub bonded: bool,
+}
+
+/// The force on the first body of a contact, stored per contact for the gather.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct PairForce {
+    /// Force on the first body (N).
+    force: DVec2,
+    /// Tangential force component along `perp(n)` (N); torque on body k is `R_k ft`.
+    ft: f64,
+}
+
+/// Diagnostics of one step (not errors).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepInfo {
+    /// The neighbour list was rebuilt this step.
+    pub rebuilt: bool,
+    /// Contact bonds that broke this step.
+    pub bonds_broken: usize,
+    /// Largest overlap over the smaller radius.
+    pub max_overlap_ratio: f64,
+}
+
+/// Counters over a run, for reports.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct EngineStats {
+    /// Neighbour-list builds.
+    pub neighbour_builds: u64,
+    /// Time spent building neighbour lists (s, wall clock).
+    pub broad_phase_seconds: f64,
+}
+
+/// Extra forces from another crate (bonds, conduit pushing), added after
+/// the contact forces of each step and before integration.
+pub trait ForceHook {
+    /// Add forces (N) and torques (N m) for the current state.
+    fn add_forces(&mut self, view: &EngineView<'_>, force: &mut [DVec2], torque: &mut [f64]);
+}
+
+/// No extra forces.
+impl ForceHook for () {
+    fn add_forces(&mut self, _: &EngineView<'_>, _: &mut [DVec2], _: &mut [f64]) {}
+}
+
+/// What a [`ForceHook`] may read.
+#[derive(Debug, Clone, Copy)]
+pub struct EngineView<'a> {
+    /// Particle state at the force evaluation.
+    pub bodies: &'a [Body],
+    /// Candidate pairs `(i, j)` of the neighbour list, `i < j`, sorted, as `(i << 32) | j`.
+    pub pair_keys: &'a [u64],
+    /// Simulated time (s).
+    pub time: f64,
+    /// Time step (s).
+    pub time_step: f64,
+}
+
+/// The soft-particle engine: particles, walls, contact model, neighbour list.
+#[derive(Debug, Clone)]
+pub struct Engine {
+    config: EngineConfig,
+    model: ContactModel,
+    laws: Vec<LawCoefficients>,
+    particles: Particles,
+    walls: Vec<Wall>,
+    segments: Vec<Segment>,
+    broad: BroadPhase,
+    list: NeighbourList,
+    history: Vec<ContactHistory>,
+    wall_history: Vec<ContactHistory>,
+    pair_force: Vec<PairForce>,
+    wall_force: Vec<PairForce>,
+    list_stale: bool,
+    forces_valid: bool,
+    dt: Option<f64>,
+    time: f64,
+    steps: u64,
+    stats: EngineStats,
+    energy_last: f64,
+    energy_doublings: u32,
+}
+
+impl Engine {
+    /// An empty engine.
+    pub fn new(config: EngineConfig, model: ContactModel) -> Result<Self, ContactError> {
+        config.validate()?;
+        Ok(Self {
+            laws: model.coefficient_table(),
+            config,
+            model,
+            particles: Particles::default(),
+            walls: Vec::new(),
+            segments: Vec::new(),
+            broad: BroadPhase::default(),
+            list: NeighbourList::default(),
+            history: Vec::new(),
+            wall_history: Vec::new(),
+            pair_force: Vec::new(),
+            wall_force: Vec::new(),
+            list_stale: true,
+            forces_valid: false,
+            dt: None,
+            time: 0.0,
+            steps: 0,
+            stats: EngineStats::default(),
+            energy_last: 0.0,
+            energy_doublings: 0,
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &EngineConfig {
+        &self.config
+    }
+    /// The contact model.
+    pub fn model(&self) -> &ContactModel {
+        &self.model
+    }
+    /// The particles.
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+    /// The particles, for setting velocities, loads and fixity.
+    pub fn particles_mut(&mut self) -> &mut Particles {
+        &mut self.particles
+    }
+    /// The walls, in the order added.
+    pub fn walls(&self) -> &[Wall] {
+        &self.walls
+    }
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// Run counters.
+    pub fn stats(&self) -> EngineStats {
+        self.stats
+    }
+    /// The time step in use (s), once resolved by the first step or
+    /// [`Self::resolve_time_step`].
+    pub fn time_step(&self) -> Option<f64> {
+        self.dt
+    }
+    /// Candidate pairs of the neighbour list as `(i, j)`, `i < j`, sorted.
+    pub fn neighbour_pairs(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.list.keys.iter().map(|&k| unpack(k))
+    }
+    /// Candidate particle–segment contacts `(particle, segment)`; segments are
+    /// numbered through the walls in order.
+    pub fn wall_candidates(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.list.wall_keys.iter().map(|&k| unpack(k))
+    }
+    /// History of each candidate pair, aligned with [`Self::neighbour_pairs`].
+    pub fn contact_history(&self) -> &[ContactHistory] {
+        &self.history
+    }
+    /// Pairs and particle–wall contacts that touch (or are bonded) now.
+    pub fn touching_contacts(&self) -> usize {
+        let b = &self.particles.body;
+        let pairs = self
+            .list
+            .keys
+            .iter()
+            .zip(&self.history)
+            .filter(|(&k, h)| {
+                let (i, j) = unpack(k);
+                let reach = b[i].radius + b[j].radius;
+                h.bonded || (b[j].position - b[i].position).length_squared() < reach * reach
+            })
+            .count();
+        let walls = self
+            .list
+            .wall_keys
+            .iter()
+            .filter(|&&k| {
+                let (i, s) = unpack(k);
+                self.segments[s].distance(b[i].position) < b[i].radius
+            })
+            .count();
+        pairs + walls
+    }
+
+    /// Number of intact contact bonds.
+    pub fn bond_count(&self) -> usize {
+        self.history.iter().filter(|h| h.bonded).count()
+            + self.wall_history.iter().filter(|h| h.bonded).count()
+    }
+
+    /// Add a disk; returns its index. Refused if a parameter is invalid, or
+    /// if the disk is so light and stiffly contacted that the step in use
+    /// would be unstable for it.
+    pub fn add_particle(&mut self, spec: ParticleSpec) -> Result<usize, ContactError> {
+        spec.validate()?;
+        self.model
+            .check_material("particle.material", spec.material as usize)?;
+        let i = self.particles.push(&spec, self.config.thickness);
+        if let Some(dt) = self.dt {
+            let critical = self.lone_critical_step(i);
+            if !matches!(self.config.time_step, TimeStep::Unchecked(_))
+                && dt > self.config.max_step_fraction * critical
+            {
+                let keep: Vec<bool> = (0..self.particles.len()).map(|k| k != i).collect();
+                self.particles.retain(&keep);
+                return Err(ContactError::UnstableTimeStep {
+                    requested: dt,
+                    critical,
+                    fraction: dt / critical,
+                    max_fraction: self.config.max_step_fraction,
+                });
+            }
+        }
+        self.list_stale = true;
+        self.forces_valid = false;
+        Ok(i)
+    }
+
+    /// Add a rigid wall; returns its index.
+    pub fn add_wall(&mut self, wall: Wall) -> Result<usize, ContactError> {
+        let w = self.walls.len();
+        if wall.vertices.len() < 2 {
+            return Err(ContactError::InvalidWall {
+                wall: w,
+                reason: "a wall needs at least two vertices",
+            });
+        }
+        for v in &wall.vertices {
+            finite("wall.vertex.x", v.x)?;
+            finite("wall.vertex.y", v.y)?;
+        }
+        if wall.vertices.windows(2).any(|p| p[0] == p[1]) {
+            return Err(ContactError::InvalidWall {
+                wall: w,
+                reason: "two consecutive vertices coincide (zero-length segment)",
+            });
+        }
+        self.model
+            .check_material("wall.material", wall.material as usize)?;
+        let n = wall.vertices.len() - 1;
+        for s in 0..n {
+            let prev_edge = if s > 0 {
+                wall.vertices[s] - wall.vertices[s - 1]
+            } else {
+                DVec2::ZERO
+            };
+            self.segments.push(Segment::new(
+                wall.vertices[s],
+                wall.vertices[s + 1],
+                wall.material,
+                s + 1 < n,
+                prev_edge,
+            ));
+        }
+        self.walls.push(wall);
+        self.broad.invalidate_walls();
+        self.list_stale = true;
+        self.forces_valid = false;
+        Ok(w)
+    }
+
+    /// Remove the particles for which `remove(index, body)` is true. Their
+    /// contacts go with them; the others keep their history.
+    pub fn remove_particles(&mut self, mut remove: impl FnMut(usize, &Body) -> bool) -> usize {
+        let n = self.particles.len();
+        let keep: Vec<bool> = (0..n)
+            .map(|i| !remove(i, &self.particles.body[i]))
+            .collect();
+        let removed = keep.iter().filter(|k| !**k).count();
+        if removed == 0 {
+            return 0;
+        }
+        let mut new_index = vec![u32::MAX; n];
+        let mut k = 0u32;
+        for i in 0..n {
+            if keep[i] {
+                new_index[i] = k;
+                k += 1;
+            }
+        }
+        let remap = |keys: &mut Vec<u64>, hist: &mut Vec<ContactHistory>, both: bool| {
+            let mut kept: Vec<(u64, ContactHistory)> = keys
+                .iter()
+                .zip(hist.iter())
+                .filter_map(|(&key, &h)| {
+                    let (a, b) = unpack(key);
+                    let a = new_index[a];
+                    let b = if both { new_index[b] } else { b as u32 };
+                    (a != u32::MAX && b != u32::MAX).then(|| (pack(a as usize, b as usize), h))
+                })
+                .collect();
+            kept.sort_unstable_by_key(|e| e.0);
+            *keys = kept.iter().map(|e| e.0).collect();
+            *hist = kept.iter().map(|e| e.1).collect();
+        };
+        remap(&mut self.list.keys, &mut self.history, true);
+        remap(&mut self.list.wall_keys, &mut self.wall_history, false);
+        self.particles.retain(&keep);
+        self.broad.invalidate_particles();
+        self.list_stale = true;
+        self.forces_valid = false;
+        removed
+    }
+
+    /// Bond every pair (and particle–wall contact) that touches now, or is
+    /// within `gap` (m), where the contact law allows a bond. Returns the
+    /// number of bonds made.
+    pub fn bond_touching_pairs(&mut self, gap: f64) -> Result<usize, ContactError> {
+        non_negative("gap", gap)?;
+        self.ensure_neighbours();
+        let bodies = &self.particles.body;
+        let nm = self.model.materials();
+        let mut made = 0;
+        for (k, &key) in self.list.keys.iter().enumerate() {
+            let (i, j) = unpack(key);
+            let (p, q) = (&bodies[i], &bodies[j]);
+            let law = &self.laws[p.material as usize * nm + q.material as usize];
+            let d = (q.position - p.position).length() - p.radius - q.radius;
+            if law.bondable && d <= gap && !self.history[k].bonded {
+                self.history[k].bonded = true;
+                made += 1;
+            }
+        }
+        for (k, &key) in self.list.wall_keys.iter().enumerate() {
+            let (i, s) = unpack(key);
+            let p = &bodies[i];
+            let seg = &self.segments[s];
+            let law = &self.laws[p.material as usize * nm + seg.material as usize];
+            if law.bondable
+                && seg.distance(p.position) - p.radius <= gap
+                && !self.wall_history[k].bonded
+            {
+                self.wall_history[k].bonded = true;
+                made += 1;
+            }
+        }
+        Ok(made)
+    }
+
+    /// Estimate of the critical time step (s) for the current contacts.
+    ///
+    /// Per particle, Gershgorin's bound on the largest eigenfrequency of the
+    /// mass-normalised stiffness: `ω_i² = Σ_c k_c (1/m_i + 1/√(m_i m_j))`
+    /// (walls: `k_c/m_i`), with `k_c = max(k_n, 3 k_s)` since a disk's
+    /// contact point is three times as mobile tangentially as its centre
+    /// (`1/m + R²/I = 3/m`). A particle without contacts counts one contact
+    /// with a twin of itself. Then `Δt_crit = min_i (2/ω_i)(√(1+ζ²) − ζ)`,
+    /// `ζ` the largest normal damping ratio of its contacts. Exact for two
+    /// equal disks and for a disk on a wall.
+    pub fn critical_time_step(&mut self) -> f64 {
+        self.ensure_neighbours();
+        let n = self.particles.len();
+        let bodies = &self.particles.body;
+        let mass = &self.particles.mass;
+        let mut omega2 = vec![0.0f64; n];
+        let mut zeta = vec![0.0f64; n];
+        let mut touched = vec![false; n];
+        for &key in &self.list.keys {
+            let (i, j) = unpack(key);
+            let (p, q) = (&bodies[i], &bodies[j]);
+            let reach = p.radius + q.radius;
+            if (q.position - p.position).length_squared() >= reach * reach {
+                continue;
+            }
+            let law = self.model.law(p.material as usize, q.material as usize);
+            let k = law.normal_stiffness.max(3.0 * law.shear_stiffness);
+            let cross = 1.0 / (mass[i] * mass[j]).sqrt();
+            omega2[i] += k * (1.0 / mass[i] + cross);
+            omega2[j] += k * (1.0 / mass[j] + cross);
+            let meff = mass[i] * mass[j] / (mass[i] + mass[j]);
+            let z = law.normal_damping_ratio(meff);
+            zeta[i] = zeta[i].max(z);
+            zeta[j] = zeta[j].max(z);
+            touched[i] = true;
+            touched[j] = true;
+        }
+        for &key in &self.list.wall_keys {
+            let (i, s) = unpack(key);
+            let p = &bodies[i];
+            if self.segments[s].distance(p.position) >= p.radius {
+                continue;
+            }
+            let law = self
+                .model
+                .law(p.material as usize, self.segments[s].material as usize);
+            omega2[i] += law.normal_stiffness.max(3.0 * law.shear_stiffness) / mass[i];
+            zeta[i] = zeta[i].max(law.normal_damping_ratio(mass[i]));
+            touched[i] = true;
+        }
+        (0..n)
+            .map(|i| {
+                if touched[i] {
+                    step_limit(omega2[i], zeta[i])
+                } else {
+                    self.lone_critical_step(i)
+                }
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Critical step of particle `i` as if it touched one twin of itself
+    /// with the stiffest law its material has.
+    fn lone_critical_step(&self, i: usize) -> f64 {
+        let m = self.particles.mass[i];
+        let mat = self.particles.body[i].material as usize;
+        (0..self.model.materials())
+            .map(|o| {
+                let law = self.model.law(mat, o);
+                let k = law.normal_stiffness.max(3.0 * law.shear_stiffness);
+                step_limit(2.0 * k / m, law.normal_damping_ratio(0.5 * m))
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Resolve and check the time step from the configuration; returns it (s).
+    pub fn resolve_time_step(&mut self) -> Result<f64, ContactError> {
+        let critical = self.critical_time_step();
+        let dt = match self.config.time_step {
+            TimeStep::Fraction(f) => {
+                if f > self.config.max_step_fraction {
+                    return Err(ContactError::UnstableTimeStep {
+                        requested: f * critical,
+                        critical,
+                        fraction: f,
+                        max_fraction: self.config.max_step_fraction,
+                    });
+                }
+                f * critical
+            }
+            TimeStep::Fixed(dt) => {
+                if dt > self.config.max_step_fraction * critical {
+                    return Err(ContactError::UnstableTimeStep {
+                        requested: dt,
+                        critical,
+                        fraction: dt / critical,
+                        max_fraction: self.config.max_step_fraction,
+                    });
+                }
+                dt
+            }
+            TimeStep::Unchecked(dt) => dt,
+        };
+        if !dt.is_finite() {
+            // No particles: nothing limits the step, but nothing can run either.
+            return Err(ContactError::InvalidValue {
+                field: "time_step",
+                value: dt,
+                allowed: "finite: add particles before resolving a fractional step",
+            });
+        }
+        self.dt = Some(dt);
+        Ok(dt)
+    }
+
+    fn ensure_neighbours(&mut self) {
+        if self.list_stale {
+            self.rebuild_neighbours();
+        }
+    }
+
+    /// Rebuild the neighbour list, carrying contact history over.
+    fn rebuild_neighbours(&mut self) {
+        let started = std::time::Instant::now();
+        let old_keys = std::mem::take(&mut self.list.keys);
+        let old_hist = std::mem::take(&mut self.history);
+        let old_wall_keys = std::mem::take(&mut self.list.wall_keys);
+        let old_wall_hist = std::mem::take(&mut self.wall_history);
+        self.broad.build(
+            &self.particles.body,
+            &self.segments,
+            self.config.skin,
+            &mut self.list,
+        );
+        if keep_bonded(&mut self.list.keys, &old_keys, &old_hist) {
+            self.list.index(self.particles.len());
+        }
+        keep_bonded(&mut self.list.wall_keys, &old_wall_keys, &old_wall_hist);
+        self.history = carry_history(&self.list.keys, &old_keys, &old_hist);
+        self.wall_history = carry_history(&self.list.wall_keys, &old_wall_keys, &old_wall_hist);
+        self.pair_force
+            .resize(self.list.keys.len(), PairForce::default());
+        self.wall_force
+            .resize(self.list.wall_keys.len(), PairForce::default());
+        self.list_stale = false;
+        self.stats.neighbour_builds += 1;
+        self.stats.broad_phase_seconds += started.elapsed().as_secs_f64();
+    }
+
+    /// Advance one step without extra forces.
+    pub fn step(&mut self) -> Result<StepInfo, StepError> {
+        self.step_with(&mut ())
+    }
+
+    /// Advance `n` steps without extra forces.
+    pub fn run(&mut self, n: u64) -> Result<(), StepError> {
+        for _ in 0..n {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// Advance one step, with `hook` adding forces after the contacts.
+    pub fn step_with(&mut self, hook: &mut impl ForceHook) -> Result<StepInfo, StepError> {
+        let dt = match self.dt {
+            Some(dt) => dt,
+            None => self.resolve_time_step()?,
+        };
+        let mut info = StepInfo::default();
+        if !self.forces_valid {
+            self.ensure_neighbours();
+            self.compute_forces(dt, hook, &mut info);
+            self.forces_valid = true;
+        }
+        // 1. half kick + drift.
+        let half = 0.5 * dt;
+        let drift_max = {
+            let p = &mut self.particles;
+            p.body
+                .par_chunks_mut(PARTICLE_CHUNK)
+                .zip(p.force.par_chunks(PARTICLE_CHUNK))
+                .zip(p.torque.par_chunks(PARTICLE_CHUNK))
+                .zip(p.inv_inertia.par_chunks(PARTICLE_CHUNK))
+                .zip(p.rotation.par_chunks_mut(PARTICLE_CHUNK))
+                .zip(self.list.position_at_build.par_chunks(PARTICLE_CHUNK))
+                .map(|(((((b, f), t), ii), rot), built)| {
+                    let mut m = 0.0f64;
+                    let mut finite = true;
+                    for k in 0..b.len() {
+                        let body = &mut b[k];
+                        if !body.fixity.translation {
+                            body.velocity += half * body.inv_mass * f[k];
+                        }
+                        if !body.fixity.rotation {
+                            body.angular_velocity += half * ii[k] * t[k];
+                        }
+                        body.position += dt * body.velocity;
+                        rot[k] += dt * body.angular_velocity;
+                        if let Some(p0) = built.get(k) {
+                            m = m.max((body.position - *p0).length_squared());
+                        }
+                        finite &= body.position.is_finite() & body.velocity.is_finite();
+                    }
+                    (m, finite)
+                })
+                .reduce(|| (0.0, true), |a, b| (a.0.max(b.0), a.1 & b.1))
+        };
+        let (drift_max, finite) = drift_max;
+        self.time += dt;
+        self.steps += 1;
+        // 2. neighbours.
+        let half_skin = 0.5 * self.config.skin;
+        if !finite {
+            return Err(self.non_finite_error().into());
+        }
+        if self.list_stale || drift_max > half_skin * half_skin {
+            self.rebuild_neighbours();
+            info.rebuilt = true;
+        }
+        // 3. forces.
+        self.compute_forces(dt, hook, &mut info);
+        // 4. damping and second half kick.
+        let alpha = self.config.local_damping;
+        {
+            let p = &mut self.particles;
+            p.body
+                .par_chunks_mut(PARTICLE_CHUNK)
+                .zip(p.force.par_chunks_mut(PARTICLE_CHUNK))
+                .zip(p.torque.par_chunks_mut(PARTICLE_CHUNK))
+                .zip(p.inv_inertia.par_chunks(PARTICLE_CHUNK))
+                .for_each(|(((b, f), t), ii)| {
+                    for k in 0..b.len() {
+                        let body = &mut b[k];
+                        if alpha > 0.0 {
+                            f[k] = local_damping(f[k], body.velocity, alpha);
+                            t[k] -= alpha * t[k].abs() * sign0(body.angular_velocity);
+                        }
+                        if !body.fixity.translation {
+                            body.velocity += half * body.inv_mass * f[k];
+                        }
+                        if !body.fixity.rotation {
+                            body.angular_velocity += half * ii[k] * t[k];
+                        }
+                    }
+                });
+        }
+        // 5. blow-up checks.
+        let limits = self.config.blow_up;
+        if info.max_overlap_ratio > limits.max_overlap_ratio || info.max_overlap_ratio.is_nan() {
+            return Err(self.overlap_error().into());
+        }
+        if self.steps % limits.energy_check_interval == 0 {
+            let e = self.kinetic_energy_deterministic();
+            if !e.is_finite() {
+                return Err(self.non_finite_error().into());
+            }
+            if e > 2.0 * self.energy_last && self.energy_last > 0.0 {
+                self.energy_doublings += 1;
+            } else {
+                self.energy_doublings = 0;
+            }
+            self.energy_last = e;
+            if self.energy_doublings >= limits.energy_doublings {
+                let fastest = (0..self.particles.len())
+                    .max_by(|&a, &b| {
+                        self.particles
+                            .kinetic_energy_of(a)
+                            .total_cmp(&self.particles.kinetic_energy_of(b))
+                    })
+                    .unwrap_or(0);
+                return Err(BlowUp {
+                    particle: self.particles.id.get(fastest).copied().unwrap_or(0),
+                    quantity: BlowUpQuantity::KineticEnergy,
+                    value: 2f64.powi(self.energy_doublings as i32),
+                    time: self.time,
+                    step: self.steps,
+                }
+                .into());
+            }
+        }
+        Ok(info)
+    }
+
+    /// Kinetic energy summed in fixed-size chunks, so the value does not
+    /// depend on the thread count.
+    fn kinetic_energy_deterministic(&self) -> f64 {
+        let p = &self.particles;
+        let partial: Vec<f64> = (0..p.len())
+            .collect::<Vec<_>>()
+            .par_chunks(PARTICLE_CHUNK)
+            .map(|c| c.iter().map(|&i| p.kinetic_energy_of(i)).sum::<f64>())
+            .collect();
+        partial.iter().sum()
+    }
+
+    fn non_finite_error(&self) -> BlowUp {
+        let p = &self.particles;
+        for i in 0..p.len() {
+            let b = &p.body[i];
+            let quantity = if !b.position.is_finite() {
+                BlowUpQuantity::Position
+            } else if !b.velocity.is_finite() || !b.angular_velocity.is_finite() {
+                BlowUpQuantity::Velocity
+            } else if !p.force[i].is_finite() || !p.torque[i].is_finite() {
+                BlowUpQuantity::Force
+            } else {
+                continue;
+            };
+            return BlowUp {
+                particle: p.id[i],
+                quantity,
+                value: f64::NAN,
+                time: self.time,
+                step: self.steps,
+            };
+        }
+        BlowUp {
+            particle: 0,
+            quantity: BlowUpQuantity::KineticEnergy,
+            value: f64::NAN,
+            time: self.time,
+            step: self.steps,
+        }
+    }
+
+    fn overlap_error(&self) -> BlowUp {
+        let bodies = &self.particles.body;
+        let mut worst = (f64::NEG_INFINITY, 0usize);
+        for &key in &self.list.keys {
+            let (i, j) = unpack(key);
+            let (p, q) = (&bodies[i], &bodies[j]);
+            let ratio =
+                (p.radius + q.radius - (q.position - p.position).length()) / p.radius.min(q.radius);
+            if ratio.is_nan() || ratio > worst.0 {
+                worst = (ratio, i);
+            }
+        }
+        for &key in &self.list.wall_keys {
+            let (i, s) = unpack(key);
+            let p = &bodies[i];
+            let ratio = (p.radius - self.segments[s].distance(p.position)) / p.radius;
+            if ratio.is_nan() || ratio > worst.0 {
+                worst = (ratio, i);
+            }
+        }
+        if !worst.0.is_finite() {
+            return self.non_finite_error();
+        }
+        BlowUp {
+            particle: self.particles.id[worst.1],
+            quantity: BlowUpQuantity::Overlap,
+            value: worst.0,
+            time: self.time,
+            step: self.steps,
+        }
+    }
+
+    fn compute_forces(&mut self, dt: f64, hook: &mut impl ForceHook, info: &mut StepInfo) {
+        let nm = self.model.materials();
+        let laws = &self.laws[..];
+        let Particles {
+            body,
+            mass,
+            force,
+            torque,
+            external_force,
+            external_torque,
+            ..
+        } = &mut self.particles;
+        let bodies = &body[..];
+        // Contact pairs, in parallel, into the pair-indexed buffer.
+        let (max_ratio, broken) = self
+            .list
+            .keys
+            .par_chunks(PAIR_CHUNK)
+            .zip(self.history.par_chunks_mut(PAIR_CHUNK))
+            .zip(self.pair_force.par_chunks_mut(PAIR_CHUNK))
+            .map(|((keys, hist), out)| {
+                let mut max_ratio = 0.0f64;
+                let mut broken = 0usize;
+                for k in 0..keys.len() {
+                    let (i, j) = unpack(keys[k]);
+                    let (p, q) = (&bodies[i], &bodies[j]);
+                    let d = q.position - p.position;
+                    let r2 = d.length_squared();
+                    let rsum = p.radius + q.radius;
+                    let h = &mut hist[k];
+                    if r2 >= rsum * rsum && !h.bonded {
+                        h.shear = 0.0;
+                        out[k] = PairForce::default();
+                        continue;
+                    }
+                    let r = r2.sqrt();
+                    let n = d / r;
+                    let overlap = rsum - r;
+                    max_ratio = max_ratio.max(overlap / p.radius.min(q.radius));
+                    let vrel = p.velocity - q.velocity;
+                    let t = n.perp();
+                    let vn = vrel.dot(n);
+                    let vt =
+                        vrel.dot(t) + p.angular_velocity * p.radius + q.angular_velocity * q.radius;
+                    let meff = 1.0 / (p.inv_mass + q.inv_mass);
+                    let law = &laws[p.material as usize * nm + q.material as usize];
+                    let (fnorm, ft, b) = contact_kernel(law, overlap, vn, vt, meff, dt, h);
+                    broken += b as usize;
+                    out[k] = PairForce {
+                        force: ft * t - fnorm * n,
+                        ft,
+                    };
+                }
+                (max_ratio, broken)
+            })
+            .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1));
+        info.max_overlap_ratio = max_ratio;
+        info.bonds_broken += broken;
+
+        // Gather per particle, in pair order: first the pairs where it is
+        // second (their indices are smaller), then those where it is first.
+        let gravity = self.config.gravity;
+        let list = &self.list;
+        let pf = &self.pair_force[..];
+        let mass = &mass[..];
+        let ext_f = &external_force[..];
+        let ext_t = &external_torque[..];
+        force
+            .par_chunks_mut(PARTICLE_CHUNK)
+            .zip(torque.par_chunks_mut(PARTICLE_CHUNK))
+            .enumerate()
+            .for_each(|(c, (f, t))| {
+                let base = c * PARTICLE_CHUNK;
+                for k in 0..f.len() {
+                    let i = base + k;
+                    let r = bodies[i].radius;
+                    let mut force = mass[i] * gravity + ext_f[i];
+                    let mut ft_sum = 0.0;
+                    let (c0, c1) = (list.col_start[i] as usize, list.col_start[i + 1] as usize);
+                    for &pair in &list.col_pairs[c0..c1] {
+                        let e = &pf[pair as usize];
+                        force -= e.force;
+                        ft_sum += e.ft;
+                    }
+                    let (r0, r1) = (list.row_start[i] as usize, list.row_start[i + 1] as usize);
+                    for e in &pf[r0..r1] {
+                        force += e.force;
+                        ft_sum += e.ft;
+                    }
+                    f[k] = force;
+                    t[k] = ext_t[i] + r * ft_sum;
+                }
+            });
+
+        // Walls: few contacts, in their sorted order.
+        let mut wall_ratio = 0.0f64;
+        for (k, &key) in self.list.wall_keys.iter().enumerate() {
+            let (i, s) = unpack(key);
+            let seg = &self.segments[s];
+            let b = &bodies[i];
+            let h = &mut self.wall_history[k];
+            let Some(c) = seg.closest_point(b.position) else {
+                h.shear = 0.0;
+                continue;
+            };
+            // Normal from the particle towards the wall, as from i to j for pairs.
+            let d = c - b.position;
+            let r2 = d.length_squared();
+            if (r2 >= b.radius * b.radius && !h.bonded) || r2 == 0.0 {
+                h.shear = 0.0;
+                continue;
+            }
+            let r = r2.sqrt();
+            let n = d / r;
+            let overlap = b.radius - r;
+            wall_ratio = wall_ratio.max(overlap / b.radius);
+            let t = n.perp();
+            let vn = b.velocity.dot(n);
+            let vt = b.velocity.dot(t) + b.angular_velocity * b.radius;
+            let law = &laws[b.material as usize * nm + seg.material as usize];
+            let meff = 1.0 / b.inv_mass;
+            let (fnorm, ft, broke) = contact_kernel(law, overlap, vn, vt, meff, dt, h);
+            info.bonds_broken += broke as usize;
+            force[i] += ft * t - fnorm * n;
+            torque[i] += b.radius * ft;
+            self.wall_force[k] = PairForce {
+                force: ft * t - fnorm * n,
+                ft,
+            };
+        }
+        info.max_overlap_ratio = info.max_overlap_ratio.max(wall_ratio);
+
+        let view = EngineView {
+            bodies,
+            pair_keys: &self.list.keys,
+            time: self.time,
+            time_step: dt,
+        };
+        hook.add_forces(&view, force, torque);
+    }
+
+    /// Per-particle stress tensor from its contacts, `σ = (1/V) Σ_c x_c ⊗ f_c`
+    /// (Pa), with `x_c` the contact point relative to the centre (at the
+    /// radius along the normal), `f_c` the contact force on the particle and
+    /// `V = π R² t`. Tension positive; rows `[[σxx, σxy], [σyx, σyy]]`.
+    /// Uses the forces of the last step.
+    pub fn particle_stress(&self) -> Vec<[[f64; 2]; 2]> {
+        let p = &self.particles;
+        let bodies = &p.body;
+        let mut s = vec![[[0.0; 2]; 2]; p.len()];
+        let add = |s: &mut [[f64; 2]; 2], x: DVec2, f: DVec2| {
+            s[0][0] += x.x * f.x;
+            s[0][1] += x.x * f.y;
+            s[1][0] += x.y * f.x;
+            s[1][1] += x.y * f.y;
+        };
+        if self.forces_valid {
+            for (k, &key) in self.list.keys.iter().enumerate() {
+                let (i, j) = unpack(key);
+                let f = self.pair_force[k].force;
+                if f == DVec2::ZERO {
+                    continue;
+                }
+                let n = (bodies[j].position - bodies[i].position).normalize_or_zero();
+                add(&mut s[i], bodies[i].radius * n, f);
+                add(&mut s[j], -bodies[j].radius * n, -f);
+            }
+            for (k, &key) in self.list.wall_keys.iter().enumerate() {
+                let (i, _) = unpack(key);
+                let f = self.wall_force[k].force;
+                if f == DVec2::ZERO {
+                    continue;
+                }
+                let Some(c) = self.segments[unpack(key).1].closest_point(bodies[i].position) else {
+                    continue;
+                };
+                let n = (c - bodies[i].position).normalize_or_zero();
+                add(&mut s[i], bodies[i].radius * n, f);
+            }
+        }
+        for (i, si) in s.iter_mut().enumerate() {
+            let r = bodies[i].radius;
+            let v = std::f64::consts::PI * r * r * self.config.thickness;
+            for row in si.iter_mut() {
+                for x in row.iter_mut() {
+                    *x /= v;
+                }
+            }
+        }
+        s
+    }
+}
+
+/// `2/ω · (√(1+ζ²) − ζ)`: the stability limit of central differences on a
+/// damped oscillator.
+fn step_limit(omega2: f64, zeta: f64) -> f64 {
+    2.0 / omega2.sqrt() * ((1.0 + zeta * zeta).sqrt() - zeta)
+}
+
+/// Sign with `sign0(0) = 0` (f64::signum gives ±1 at zero).
+#[inline(always)]
+fn sign0(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// PFC local damping of one force vector, per component.
+#[inline(always)]
+fn local_damping(f: DVec2, v: DVec2, alpha: f64) -> DVec2 {
+    DVec2::new(
+        f.x - alpha * f.x.abs() * sign0(v.x),
+        f.y - alpha * f.y.abs() * sign0(v.y),
+    )
+}
+
+/// Add to the sorted `keys` the bonded contacts of the old list that the
+/// broad phase no longer sees (a bond holds across a gap wider than the
+/// skin). Returns whether any was added.
+fn keep_bonded(keys: &mut Vec<u64>, old_keys: &[u64], old_hist: &[ContactHistory]) -> bool {
+    let missing: Vec<u64> = old_keys
+        .iter()
+        .zip(old_hist)
+        .filter(|(k, h)| h.bonded && keys.binary_search(k).is_err())
+        .map(|(k, _)| *k)
+        .collect();
+    if missing.is_empty() {
+        return false;
+    }
+    keys.extend(missing);
+    keys.sort_unstable();
+    true
+}
+
+/// History for the sorted `keys`, copied from the sorted old list where a
+/// contact was already there (merge join), fresh otherwise.
+fn carry_history(
+    keys: &[u64],
+    old_keys: &[u64],
+    old_hist: &[ContactHistory],
+) -> Vec<ContactHistory> {
+    let mut out = Vec::with_capacity(keys.len());
+    let mut o = 0;
+    for &k in keys {
+        while o < old_keys.len() && old_keys[o] < k {
+            o += 1;
+        }
+        if o < old_keys.len() && old_keys[o] == k {
+            out.push(old_hist[o]);
+        } else {
+            out.push(ContactHistory::default());
+        }
+    }
+    out
+}
+
+/// The contact law for one contact: returns the normal force (repulsive
+/// positive), the tangential force on the first body along `perp(n)`, and
+/// whether a bond broke. `vn` is the approach speed, `vt` the tangential
+/// slip speed of the first body relative to the second.
+#[inline(always)]
+fn contact_kernel(
+    law: &LawCoefficients,
+    overlap: f64,
+    vn: f64,
+    vt: f64,
+    meff: f64,
+    dt: f64,
+    h: &mut ContactHistory,
+) -> (f64, f64, bool) {
+    let mut cn = meff * law.gamma_n;
+    let mut ct = meff * law.gamma_t;
+    if law.two_zeta_sqrt_kn != 0.0 || law.two_zeta_sqrt_ks != 0.0 {
+        let s = meff.sqrt();
+        cn += law.two_zeta_sqrt_kn * s;
+        ct += law.two_zeta_sqrt_ks * s;
+    }
+    let fn_spring = law.kn * overlap;
+    let fnorm = fn_spring + cn * vn;
+    h.shear += vt * dt;
+    let fs_spring = law.ks * h.shear;
+    let mut ft = -(fs_spring + ct * vt);
+    let mut broke = false;
+    if h.bonded {
+        if -fn_spring >= law.bond_tensile || fs_spring.abs() >= law.bond_shear {
+            h.bonded = false;
+            broke = true;
+        } else {
+            return (fnorm, ft, false);
+        }
+    }
+    if overlap <= 0.0 {
+        // A bond just broke across a gap: nothing touches any more.
+        h.shear = 0.0;
+        return (0.0, 0.0, broke);
+    }
+    let limit = law.cohesion + law.mu * fnorm.abs();
+    let mag = ft.abs();
+    if mag > limit {
+        // Slide: scale the total shear force to the limit and set the spring
+        // so that it is consistent (as LAMMPS's gran/hooke/history does).
+        let ratio = limit / mag;
+        if law.ks > 0.0 {
+            let viscous = ct * vt / law.ks;
+            h.shear = ratio * (h.shear + viscous) - viscous;
+        }
+        ft *= ratio;
+    }
+    (fnorm, ft, broke)
+}

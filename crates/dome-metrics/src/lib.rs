@@ -1,0 +1,1 @@
+//! dome-metrics: arriving with its issue.

@@ -1,0 +1,1 @@
+//! dome-phase: arriving with its issue.
