@@ -6,8 +6,8 @@ use glam::DVec2;
 use serde::Deserialize;
 
 use crate::{
-    ContactError, ContactLaw, ContactModel, Dashpot, Engine, EngineConfig, ParticleSpec, TimeStep,
-    Wall,
+    ContactError, ContactLaw, ContactModel, ContactPoint, Dashpot, Engine, EngineConfig,
+    ParticleSpec, TimeStep, Wall,
 };
 
 /// One disk of the settled column (a row `id,x,y,r` of its CSV).
@@ -64,6 +64,8 @@ pub fn column_collapse_engine_tiled(
         gravity: DVec2::new(0.0, -9.81),
         skin,
         local_damping: 0.0,
+        // LAMMPS's lever arm, so that both codes do the same arithmetic.
+        contact_point: ContactPoint::Surface,
         time_step: TimeStep::Fixed(DT),
         ..EngineConfig::default()
     };

@@ -22,9 +22,9 @@ use crate::wall::{Segment, Wall};
 
 /// Pairs per parallel work unit. Fixed, so the arithmetic never depends on
 /// the number of threads.
-const PAIR_CHUNK: usize = 4096;
+const PAIR_CHUNK: usize = 1024;
 /// Particles per parallel work unit.
-const PARTICLE_CHUNK: usize = 2048;
+const PARTICLE_CHUNK: usize = 512;
 
 /// How the time step is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -62,6 +62,21 @@ impl Default for BlowUpLimits {
     }
 }
 
+/// Where a contact force acts, which sets the lever arm of the tangential
+/// force and the spin part of the slip velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactPoint {
+    /// At the middle of the overlap, `R − δ/2` from each centre (PFC). The
+    /// two lever arms add up to the centre distance, so angular momentum is
+    /// conserved exactly.
+    #[default]
+    MidOverlap,
+    /// On each disk's undeformed surface, `R` from its centre (LAMMPS's
+    /// `gran/*` styles). Angular momentum then drifts by `δ F_s` per contact.
+    Surface,
+}
+
 /// Settings of the engine.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -75,6 +90,8 @@ pub struct EngineConfig {
     /// PFC local non-viscous damping coefficient `α ∈ [0, 1)`:
     /// `F ← F − α |F| sign(v)` per component. 0 turns it off.
     pub local_damping: f64,
+    /// Where contact forces act.
+    pub contact_point: ContactPoint,
     /// The time step.
     pub time_step: TimeStep,
     /// Largest `Δt / Δt_crit` a fixed step may have.
@@ -92,6 +109,7 @@ impl Default for EngineConfig {
             gravity: DVec2::new(0.0, -9.81),
             skin: 0.5,
             local_damping: 0.7,
+            contact_point: ContactPoint::MidOverlap,
             time_step: TimeStep::Fraction(0.2),
             max_step_fraction: 1.0,
             blow_up: BlowUpLimits::default(),
@@ -161,8 +179,11 @@ pub struct ContactHistory {
 pub(crate) struct PairForce {
     /// Force on the first body (N).
     force: DVec2,
-    /// Tangential force component along `perp(n)` (N); torque on body k is `R_k ft`.
+    /// Tangential force component along `perp(n)` (N).
     ft: f64,
+    /// `ft · c`, with `c` the cut of the lever arm below the radius (0 or
+    /// `δ/2`): the torque on body k is `R_k ft − ft_cut`.
+    ft_cut: f64,
 }
 
 /// Diagnostics of one step (not errors).
@@ -208,6 +229,10 @@ pub struct EngineView<'a> {
     pub time: f64,
     /// Time step (s).
     pub time_step: f64,
+    /// False for the set-up evaluation before the first half kick (or after
+    /// particles were added or removed), which covers no time interval: a
+    /// hook with history (bond springs) must not advance it then.
+    pub advances_time: bool,
 }
 
 /// The soft-particle engine: particles, walls, contact model, neighbour list.
@@ -333,10 +358,17 @@ impl Engine {
             .iter()
             .filter(|&&k| {
                 let (i, s) = unpack(k);
-                self.segments[s].distance(b[i].position) < b[i].radius
+                self.segments[s]
+                    .closest_point(b[i].position)
+                    .is_some_and(|c| (c - b[i].position).length_squared() < b[i].radius.powi(2))
             })
             .count();
         pairs + walls
+    }
+
+    /// History of each particle–wall candidate, aligned with [`Self::wall_candidates`].
+    pub fn wall_contact_history(&self) -> &[ContactHistory] {
+        &self.wall_history
     }
 
     /// Number of intact contact bonds.
@@ -664,8 +696,14 @@ impl Engine {
         };
         let mut info = StepInfo::default();
         if !self.forces_valid {
+            // Forces at the current positions for the first half kick. This
+            // evaluation covers no time interval, so it must leave the contact
+            // history as it is (as LAMMPS's set-up does).
             self.ensure_neighbours();
-            self.compute_forces(dt, hook, &mut info);
+            let (history, wall_history) = (self.history.clone(), self.wall_history.clone());
+            self.compute_forces(dt, hook, &mut StepInfo::default(), false);
+            self.history = history;
+            self.wall_history = wall_history;
             self.forces_valid = true;
         }
         // 1. half kick + drift.
@@ -714,7 +752,7 @@ impl Engine {
             info.rebuilt = true;
         }
         // 3. forces.
-        self.compute_forces(dt, hook, &mut info);
+        self.compute_forces(dt, hook, &mut info, true);
         // 4. damping and second half kick.
         let alpha = self.config.local_damping;
         {
@@ -795,7 +833,10 @@ impl Engine {
             let b = &p.body[i];
             let quantity = if !b.position.is_finite() {
                 BlowUpQuantity::Position
-            } else if !b.velocity.is_finite() || !b.angular_velocity.is_finite() {
+            } else if !b.velocity.is_finite()
+                || !b.angular_velocity.is_finite()
+                || !p.kinetic_energy_of(i).is_finite()
+            {
                 BlowUpQuantity::Velocity
             } else if !p.force[i].is_finite() || !p.torque[i].is_finite() {
                 BlowUpQuantity::Force
@@ -851,9 +892,19 @@ impl Engine {
         }
     }
 
-    fn compute_forces(&mut self, dt: f64, hook: &mut impl ForceHook, info: &mut StepInfo) {
+    fn compute_forces(
+        &mut self,
+        dt: f64,
+        hook: &mut impl ForceHook,
+        info: &mut StepInfo,
+        advances_time: bool,
+    ) {
         let nm = self.model.materials();
         let laws = &self.laws[..];
+        let arm_cut = match self.config.contact_point {
+            ContactPoint::MidOverlap => 0.5,
+            ContactPoint::Surface => 0.0,
+        };
         let Particles {
             body,
             mass,
@@ -893,8 +944,10 @@ impl Engine {
                     let vrel = p.velocity - q.velocity;
                     let t = n.perp();
                     let vn = vrel.dot(n);
-                    let vt =
-                        vrel.dot(t) + p.angular_velocity * p.radius + q.angular_velocity * q.radius;
+                    let cut = arm_cut * overlap;
+                    let vt = vrel.dot(t)
+                        + p.angular_velocity * (p.radius - cut)
+                        + q.angular_velocity * (q.radius - cut);
                     let meff = 1.0 / (p.inv_mass + q.inv_mass);
                     let law = &laws[p.material as usize * nm + q.material as usize];
                     let (fnorm, ft, b) = contact_kernel(law, overlap, vn, vt, meff, dt, h);
@@ -902,6 +955,7 @@ impl Engine {
                     out[k] = PairForce {
                         force: ft * t - fnorm * n,
                         ft,
+                        ft_cut: ft * cut,
                     };
                 }
                 (max_ratio, broken)
@@ -929,19 +983,22 @@ impl Engine {
                     let r = bodies[i].radius;
                     let mut force = mass[i] * gravity + ext_f[i];
                     let mut ft_sum = 0.0;
+                    let mut cut_sum = 0.0;
                     let (c0, c1) = (list.col_start[i] as usize, list.col_start[i + 1] as usize);
                     for &pair in &list.col_pairs[c0..c1] {
                         let e = &pf[pair as usize];
                         force -= e.force;
                         ft_sum += e.ft;
+                        cut_sum += e.ft_cut;
                     }
                     let (r0, r1) = (list.row_start[i] as usize, list.row_start[i + 1] as usize);
                     for e in &pf[r0..r1] {
                         force += e.force;
                         ft_sum += e.ft;
+                        cut_sum += e.ft_cut;
                     }
                     f[k] = force;
-                    t[k] = ext_t[i] + r * ft_sum;
+                    t[k] = ext_t[i] + (r * ft_sum - cut_sum);
                 }
             });
 
@@ -969,16 +1026,18 @@ impl Engine {
             wall_ratio = wall_ratio.max(overlap / b.radius);
             let t = n.perp();
             let vn = b.velocity.dot(n);
-            let vt = b.velocity.dot(t) + b.angular_velocity * b.radius;
+            let arm = b.radius - arm_cut * overlap;
+            let vt = b.velocity.dot(t) + b.angular_velocity * arm;
             let law = &laws[b.material as usize * nm + seg.material as usize];
             let meff = 1.0 / b.inv_mass;
             let (fnorm, ft, broke) = contact_kernel(law, overlap, vn, vt, meff, dt, h);
             info.bonds_broken += broke as usize;
             force[i] += ft * t - fnorm * n;
-            torque[i] += b.radius * ft;
+            torque[i] += arm * ft;
             self.wall_force[k] = PairForce {
                 force: ft * t - fnorm * n,
                 ft,
+                ft_cut: ft * (b.radius - arm),
             };
         }
         info.max_overlap_ratio = info.max_overlap_ratio.max(wall_ratio);
@@ -988,6 +1047,7 @@ impl Engine {
             pair_keys: &self.list.keys,
             time: self.time,
             time_step: dt,
+            advances_time,
         };
         hook.add_forces(&view, force, torque);
     }

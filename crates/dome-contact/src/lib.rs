@@ -53,8 +53,8 @@ mod particles;
 mod wall;
 
 pub use engine::{
-    BlowUpLimits, ContactHistory, Engine, EngineConfig, EngineStats, EngineView, ForceHook,
-    StepError, StepInfo, TimeStep,
+    BlowUpLimits, ContactHistory, ContactPoint, Engine, EngineConfig, EngineStats, EngineView,
+    ForceHook, StepError, StepInfo, TimeStep,
 };
 pub use error::{BlowUp, BlowUpQuantity, ContactError};
 pub use glam;

@@ -1,0 +1,159 @@
+//! Property tests: Newton's third law and momentum conservation for random
+//! clusters; the neighbour list against brute-force pair search.
+
+#![allow(clippy::unwrap_used)]
+
+use std::collections::BTreeSet;
+
+use dome_contact::glam::DVec2;
+use dome_contact::{
+    ContactLaw, ContactModel, Dashpot, Engine, EngineConfig, ParticleSpec, TimeStep, Wall,
+};
+use proptest::prelude::*;
+
+/// A disk as drawn: x, y, radius, vx, vy, ω.
+type Draw = (f64, f64, f64, f64, f64, f64);
+
+fn draws(n: std::ops::Range<usize>, speed: f64) -> impl Strategy<Value = Vec<Draw>> {
+    prop::collection::vec(
+        (
+            0.0..40.0f64,
+            0.0..40.0f64,
+            0.5..1.5f64,
+            -speed..speed,
+            -speed..speed,
+            -2.0..2.0f64,
+        ),
+        n,
+    )
+}
+
+/// An engine with the drawn disks that do not overlap an earlier one by
+/// more than 10 % of the smaller radius.
+fn cluster(draws: &[Draw], config: EngineConfig) -> Engine {
+    let law = ContactLaw {
+        normal_stiffness: 1.0e9,
+        shear_stiffness: 4.0e8,
+        friction: 0.5,
+        cohesion: 1.0e3,
+        normal_dashpot: Dashpot::Restitution(0.6),
+        shear_dashpot: Dashpot::Rate(50.0),
+        bond: None,
+    };
+    let mut e = Engine::new(config, ContactModel::uniform(law).unwrap()).unwrap();
+    let mut placed: Vec<(DVec2, f64)> = Vec::new();
+    for &(x, y, r, vx, vy, w) in draws {
+        let c = DVec2::new(x, y);
+        if placed
+            .iter()
+            .any(|&(q, s)| (q - c).length() < r + s - 0.1 * r.min(s))
+        {
+            continue;
+        }
+        placed.push((c, r));
+        let spec = ParticleSpec {
+            angular_velocity: w,
+            ..ParticleSpec::new(c, r, 2500.0)
+        }
+        .with_velocity(DVec2::new(vx, vy));
+        e.add_particle(spec).unwrap();
+    }
+    e
+}
+
+fn free_config() -> EngineConfig {
+    EngineConfig {
+        gravity: DVec2::ZERO,
+        local_damping: 0.0,
+        time_step: TimeStep::Fraction(0.2),
+        ..EngineConfig::default()
+    }
+}
+
+fn segment_distance(p: DVec2, a: DVec2, b: DVec2) -> f64 {
+    let e = b - a;
+    let s = ((p - a).dot(e) / e.length_squared()).clamp(0.0, 1.0);
+    (a + s * e - p).length()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn forces_obey_newtons_third_law_and_momentum_is_conserved(d in draws(2..40, 5.0)) {
+        let mut e = cluster(&d, free_config());
+        let p0 = e.particles().momentum();
+        let l0 = e.particles().angular_momentum();
+        let scale_p: f64 = {
+            let p = e.particles();
+            (0..p.len()).map(|i| p.mass()[i] * p.velocity(i).length()).sum::<f64>()
+        };
+        let scale_l: f64 = {
+            let p = e.particles();
+            (0..p.len())
+                .map(|i| {
+                    p.mass()[i] * p.position(i).length() * p.velocity(i).length()
+                        + p.inertia(i) * p.bodies()[i].angular_velocity.abs()
+                })
+                .sum::<f64>()
+        };
+        for _ in 0..300 {
+            e.step().unwrap();
+            let p = e.particles();
+            let total: DVec2 = p.force().iter().copied().sum();
+            let magnitude: f64 = p.force().iter().map(|f| f.length()).sum();
+            prop_assert!(total.length() <= 1e-12 * magnitude.max(1.0), "net force {total} of {magnitude}");
+        }
+        let p = e.particles();
+        let dp = (p.momentum() - p0).length();
+        let dl = (p.angular_momentum() - l0).abs();
+        prop_assert!(dp <= 1e-10 * scale_p.max(1.0), "momentum changed by {dp} (scale {scale_p})");
+        prop_assert!(dl <= 1e-10 * scale_l.max(1.0), "angular momentum changed by {dl} (scale {scale_l})");
+    }
+
+    #[test]
+    fn neighbour_list_equals_brute_force_after_every_rebuild(d in draws(2..60, 30.0), skin in 0.05..1.0f64) {
+        let config = EngineConfig { skin, gravity: DVec2::new(0.0, -9.81), ..free_config() };
+        let mut e = cluster(&d, config);
+        let box_wall = vec![DVec2::new(-2.0, 45.0), DVec2::new(-2.0, -2.0), DVec2::new(20.0, -6.0), DVec2::new(42.0, -2.0), DVec2::new(42.0, 45.0)];
+        e.add_wall(Wall::polyline(box_wall.clone(), 0)).unwrap();
+        let mut rebuilds = 0;
+        // The first list is built when the step is resolved, at the initial positions.
+        e.resolve_time_step().unwrap();
+        for step in 0..400 {
+            let info = if step == 0 { Default::default() } else { e.step().unwrap() };
+            let p = e.particles();
+            let n = p.len();
+            let list: BTreeSet<(usize, usize)> = e.neighbour_pairs().collect();
+            let walls: BTreeSet<(usize, usize)> = e.wall_candidates().collect();
+            let mut touching = BTreeSet::new();
+            let mut brute = BTreeSet::new();
+            for i in 0..n {
+                for j in i + 1..n {
+                    let d = (p.position(j) - p.position(i)).length();
+                    let reach = p.radius(i) + p.radius(j);
+                    if d < reach { touching.insert((i, j)); }
+                    if d < reach + skin { brute.insert((i, j)); }
+                }
+            }
+            let mut wall_touching = BTreeSet::new();
+            let mut wall_brute = BTreeSet::new();
+            for i in 0..n {
+                for s in 0..box_wall.len() - 1 {
+                    let d = segment_distance(p.position(i), box_wall[s], box_wall[s + 1]);
+                    if d < p.radius(i) { wall_touching.insert((i, s)); }
+                    if d < p.radius(i) + skin { wall_brute.insert((i, s)); }
+                }
+            }
+            // Never a missed contact.
+            prop_assert!(touching.is_subset(&list), "step {step}: missed {:?}", touching.difference(&list).collect::<Vec<_>>());
+            prop_assert!(wall_touching.is_subset(&walls), "step {step}: missed wall contacts {:?}", wall_touching.difference(&walls).collect::<Vec<_>>());
+            if info.rebuilt || step == 0 {
+                rebuilds += info.rebuilt as usize;
+                prop_assert_eq!(&list, &brute, "step {}: list differs from brute force", step);
+                prop_assert_eq!(&walls, &wall_brute, "step {}: wall list differs from brute force", step);
+            }
+        }
+        prop_assert!(rebuilds > 0 || d.len() < 3);
+    }
+}
