@@ -70,6 +70,14 @@ pub fn run(args: &Args) -> Result<()> {
             stats.neighbour_builds as f64 * 1000.0 / args.steps as f64,
             100.0 * stats.broad_phase_seconds / wall
         );
+        let share = |x: f64| 100.0 * x / wall;
+        println!(
+            "time shares: pairs {:.1}%  walls {:.1}%  sum+integrate {:.1}%  neighbours {:.1}%",
+            share(stats.pair_seconds),
+            share(stats.wall_seconds),
+            share(stats.integrate_seconds),
+            share(stats.broad_phase_seconds)
+        );
         let p = engine.particles();
         let xmax = (0..n)
             .map(|i| p.position(i).x + p.radius(i))

@@ -8,7 +8,8 @@
 
 use glam::DVec2;
 use parry2d_f64::bounding_volume::Aabb;
-use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhWorkspace};
+use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhLeafUpdateStatus, BvhWorkspace};
+use rayon::prelude::*;
 
 use crate::particles::Body;
 use crate::wall::Segment;
@@ -28,6 +29,8 @@ pub(crate) struct NeighbourList {
     pub col_pairs: Vec<u32>,
     /// Candidate particle–segment contacts as `(particle << 32) | segment`, sorted.
     pub wall_keys: Vec<u64>,
+    /// Wall contacts of particle `p`: `wall_start[p]..wall_start[p + 1]`.
+    pub wall_start: Vec<u32>,
     /// Positions at the last build, for the half-skin test.
     pub position_at_build: Vec<DVec2>,
 }
@@ -56,7 +59,8 @@ pub(crate) struct BroadPhase {
     stale_tree: bool,
     /// Whether the wall tree must be rebuilt.
     stale_walls: bool,
-    scratch: Vec<u64>,
+    updates: Vec<(Aabb, u32, f64)>,
+    statuses: Vec<BvhLeafUpdateStatus>,
 }
 
 impl std::fmt::Debug for BroadPhase {
@@ -105,33 +109,36 @@ impl BroadPhase {
         let half = 0.5 * skin;
         let n = bodies.len();
         if self.stale_tree || n < self.leaves {
-            let leaves: Vec<Aabb> = bodies.iter().map(|b| disk_aabb(b, half)).collect();
+            let leaves: Vec<Aabb> = bodies.par_iter().map(|b| disk_aabb(b, half)).collect();
             self.particles = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
             self.stale_tree = false;
         } else {
-            for (i, b) in bodies.iter().enumerate() {
-                self.particles
-                    .insert_or_update_partially(disk_aabb(b, half), i as u32, 0.0);
-            }
-            self.particles.refit(&mut self.workspace);
+            self.updates.clear();
+            self.updates.par_extend(
+                bodies
+                    .par_iter()
+                    .enumerate()
+                    .map(|(i, b)| (disk_aabb(b, half), i as u32, 0.0)),
+            );
+            self.particles
+                .insert_or_update_batch_partially_parallel(&self.updates, &mut self.statuses);
+            self.particles.refit_parallel(&mut self.workspace);
         }
         self.leaves = n;
 
-        // Pairs: AABB overlaps from the tree, kept if the disks are within the skin.
-        let keys = &mut self.scratch;
-        keys.clear();
-        self.particles
-            .traverse_bvtt_single_tree::<false>(&mut self.workspace, &mut |a, b| {
-                let (a, b) = (a.min(b) as usize, a.max(b) as usize);
-                let (p, q) = (&bodies[a], &bodies[b]);
-                let reach = p.radius + q.radius + skin;
-                if (q.position - p.position).length_squared() < reach * reach {
-                    keys.push(pack(a, b));
-                }
-            });
-        keys.sort_unstable();
-        keys.dedup();
-        std::mem::swap(&mut list.keys, keys);
+        // Pairs: AABB overlaps from the tree, kept if the disks are within the
+        // skin, then sorted (which also makes the order independent of how the
+        // traversal was split between threads).
+        let overlaps = self.particles.traverse_bvtt_single_tree_parallel::<false>();
+        list.keys.clear();
+        list.keys.par_extend(overlaps.par_iter().filter_map(|&(a, b)| {
+            let (a, b) = (a.min(b) as usize, a.max(b) as usize);
+            let (p, q) = (&bodies[a], &bodies[b]);
+            let reach = p.radius + q.radius + skin;
+            ((q.position - p.position).length_squared() < reach * reach).then(|| pack(a, b))
+        }));
+        list.keys.par_sort_unstable();
+        list.keys.dedup();
 
         // Walls: particle tree against segment tree.
         if self.stale_walls {
@@ -180,9 +187,15 @@ impl NeighbourList {
             self.row_start[i + 1] += 1;
             self.col_start[j + 1] += 1;
         }
+        self.wall_start.clear();
+        self.wall_start.resize(n + 1, 0);
+        for &k in &self.wall_keys {
+            self.wall_start[unpack(k).0 + 1] += 1;
+        }
         for p in 0..n {
             self.row_start[p + 1] += self.row_start[p];
             self.col_start[p + 1] += self.col_start[p];
+            self.wall_start[p + 1] += self.wall_start[p];
         }
         self.col_pairs.clear();
         self.col_pairs.resize(self.keys.len(), 0);

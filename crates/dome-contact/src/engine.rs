@@ -1,14 +1,19 @@
 //! The engine: one explicit time step of soft-particle dynamics.
 //!
-//! A step is velocity Verlet (the central-difference scheme written with
-//! half-step velocities), as LAMMPS's `nve/sphere` and PFC do it:
-//! 1. half kick and drift: `v += ½Δt F/m`, `x += Δt v` (and the same for rotation);
-//! 2. neighbour list rebuilt if some particle moved more than half the skin;
-//! 3. forces: contact pairs in parallel into a pair-indexed buffer, then
-//!    gathered per particle in pair order (bit-identical for any thread
+//! A step is the central-difference (leapfrog) scheme of PFC, which is
+//! velocity Verlet with the two half kicks fused: velocities live at half
+//! steps. From positions `x(t)` and velocities `v(t − Δt/2)`:
+//! 1. the neighbour list is rebuilt if the last drift took some particle
+//!    more than half the skin from where it was at the last build;
+//! 2. forces at `x(t)`: contact pairs in parallel into a pair-indexed buffer,
+//!    then gathered per particle in pair order (bit-identical for any thread
 //!    count), walls, gravity, external loads, extra force hooks;
-//! 4. local damping and the second half kick;
-//! 5. blow-up checks.
+//! 3. local damping, kick `v(t + Δt/2) = v(t − Δt/2) + Δt F/m`, drift
+//!    `x(t + Δt) = x(t) + Δt v(t + Δt/2)` (the same for rotation);
+//! 4. blow-up checks.
+//!
+//! The arithmetic is that of LAMMPS's `nve/sphere` to rounding: its forces
+//! at `x(t)` also see `v(t − Δt/2)`.
 
 use glam::DVec2;
 use rayon::prelude::*;
@@ -197,24 +202,38 @@ pub struct StepInfo {
     pub max_overlap_ratio: f64,
 }
 
-/// Counters over a run, for reports.
+/// Counters over a run, for reports. Times are wall-clock seconds.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct EngineStats {
     /// Neighbour-list builds.
     pub neighbour_builds: u64,
-    /// Time spent building neighbour lists (s, wall clock).
+    /// Building neighbour lists (broad phase, history carried over).
     pub broad_phase_seconds: f64,
+    /// The contact law over all candidate pairs.
+    pub pair_seconds: f64,
+    /// Particle–wall contacts.
+    pub wall_seconds: f64,
+    /// Extra force hooks.
+    pub hook_seconds: f64,
+    /// The per-particle pass: summing the forces, local damping, kick and drift.
+    pub integrate_seconds: f64,
 }
 
-/// Extra forces from another crate (bonds, conduit pushing), added after
-/// the contact forces of each step and before integration.
+/// Extra forces from another crate (bonds, conduit pushing), computed after
+/// the contact forces of each step and added before integration.
 pub trait ForceHook {
-    /// Add forces (N) and torques (N m) for the current state.
+    /// False for a hook that never adds anything: the engine then skips
+    /// the extra buffers.
+    const ADDS_FORCES: bool = true;
+
+    /// Add forces (N) and torques (N m) for the state in `view`, into
+    /// `force` and `torque` (zeroed by the engine, one entry per particle).
     fn add_forces(&mut self, view: &EngineView<'_>, force: &mut [DVec2], torque: &mut [f64]);
 }
 
 /// No extra forces.
 impl ForceHook for () {
+    const ADDS_FORCES: bool = false;
     fn add_forces(&mut self, _: &EngineView<'_>, _: &mut [DVec2], _: &mut [f64]) {}
 }
 
@@ -229,10 +248,6 @@ pub struct EngineView<'a> {
     pub time: f64,
     /// Time step (s).
     pub time_step: f64,
-    /// False for the set-up evaluation before the first half kick (or after
-    /// particles were added or removed), which covers no time interval: a
-    /// hook with history (bond springs) must not advance it then.
-    pub advances_time: bool,
 }
 
 /// The soft-particle engine: particles, walls, contact model, neighbour list.
@@ -250,7 +265,10 @@ pub struct Engine {
     wall_history: Vec<ContactHistory>,
     pair_force: Vec<PairForce>,
     wall_force: Vec<PairForce>,
+    extra_force: Vec<DVec2>,
+    extra_torque: Vec<f64>,
     list_stale: bool,
+    /// The pair-force buffer belongs to the current neighbour list.
     forces_valid: bool,
     dt: Option<f64>,
     time: f64,
@@ -277,6 +295,8 @@ impl Engine {
             wall_history: Vec::new(),
             pair_force: Vec::new(),
             wall_force: Vec::new(),
+            extra_force: Vec::new(),
+            extra_torque: Vec::new(),
             list_stale: true,
             forces_valid: false,
             dt: None,
@@ -641,6 +661,16 @@ impl Engine {
         Ok(dt)
     }
 
+    /// Bring the neighbour list up to date now (the next step would do it
+    /// first thing): rebuilt if particles were added or removed, or if the
+    /// last drift moved one more than half the skin. Returns whether it was
+    /// rebuilt. The list then holds every pair closer than `R₁ + R₂ + skin`.
+    pub fn update_neighbours(&mut self) -> bool {
+        let stale = self.list_stale;
+        self.ensure_neighbours();
+        stale
+    }
+
     fn ensure_neighbours(&mut self) {
         if self.list_stale {
             self.rebuild_neighbours();
@@ -660,10 +690,11 @@ impl Engine {
             self.config.skin,
             &mut self.list,
         );
-        if keep_bonded(&mut self.list.keys, &old_keys, &old_hist) {
+        let kept_pairs = keep_bonded(&mut self.list.keys, &old_keys, &old_hist);
+        let kept_walls = keep_bonded(&mut self.list.wall_keys, &old_wall_keys, &old_wall_hist);
+        if kept_pairs || kept_walls {
             self.list.index(self.particles.len());
         }
-        keep_bonded(&mut self.list.wall_keys, &old_wall_keys, &old_wall_hist);
         self.history = carry_history(&self.list.keys, &old_keys, &old_hist);
         self.wall_history = carry_history(&self.list.wall_keys, &old_wall_keys, &old_wall_hist);
         self.pair_force
@@ -671,6 +702,7 @@ impl Engine {
         self.wall_force
             .resize(self.list.wall_keys.len(), PairForce::default());
         self.list_stale = false;
+        self.forces_valid = false;
         self.stats.neighbour_builds += 1;
         self.stats.broad_phase_seconds += started.elapsed().as_secs_f64();
     }
@@ -689,100 +721,53 @@ impl Engine {
     }
 
     /// Advance one step, with `hook` adding forces after the contacts.
-    pub fn step_with(&mut self, hook: &mut impl ForceHook) -> Result<StepInfo, StepError> {
+    pub fn step_with<H: ForceHook>(&mut self, hook: &mut H) -> Result<StepInfo, StepError> {
         let dt = match self.dt {
             Some(dt) => dt,
             None => self.resolve_time_step()?,
         };
         let mut info = StepInfo::default();
-        if !self.forces_valid {
-            // Forces at the current positions for the first half kick. This
-            // evaluation covers no time interval, so it must leave the contact
-            // history as it is (as LAMMPS's set-up does).
-            self.ensure_neighbours();
-            let (history, wall_history) = (self.history.clone(), self.wall_history.clone());
-            self.compute_forces(dt, hook, &mut StepInfo::default(), false);
-            self.history = history;
-            self.wall_history = wall_history;
-            self.forces_valid = true;
-        }
-        // 1. half kick + drift.
-        let half = 0.5 * dt;
-        let drift_max = {
-            let p = &mut self.particles;
-            p.body
-                .par_chunks_mut(PARTICLE_CHUNK)
-                .zip(p.force.par_chunks(PARTICLE_CHUNK))
-                .zip(p.torque.par_chunks(PARTICLE_CHUNK))
-                .zip(p.inv_inertia.par_chunks(PARTICLE_CHUNK))
-                .zip(p.rotation.par_chunks_mut(PARTICLE_CHUNK))
-                .zip(self.list.position_at_build.par_chunks(PARTICLE_CHUNK))
-                .map(|(((((b, f), t), ii), rot), built)| {
-                    let mut m = 0.0f64;
-                    let mut finite = true;
-                    for k in 0..b.len() {
-                        let body = &mut b[k];
-                        if !body.fixity.translation {
-                            body.velocity += half * body.inv_mass * f[k];
-                        }
-                        if !body.fixity.rotation {
-                            body.angular_velocity += half * ii[k] * t[k];
-                        }
-                        body.position += dt * body.velocity;
-                        rot[k] += dt * body.angular_velocity;
-                        if let Some(p0) = built.get(k) {
-                            m = m.max((body.position - *p0).length_squared());
-                        }
-                        finite &= body.position.is_finite() & body.velocity.is_finite();
-                    }
-                    (m, finite)
-                })
-                .reduce(|| (0.0, true), |a, b| (a.0.max(b.0), a.1 & b.1))
-        };
-        let (drift_max, finite) = drift_max;
-        self.time += dt;
-        self.steps += 1;
-        // 2. neighbours.
-        let half_skin = 0.5 * self.config.skin;
-        if !finite {
-            return Err(self.non_finite_error().into());
-        }
-        if self.list_stale || drift_max > half_skin * half_skin {
+        // 1. neighbours, if the last drift or a change of particles asks for it.
+        if self.list_stale {
             self.rebuild_neighbours();
             info.rebuilt = true;
         }
-        // 3. forces.
-        self.compute_forces(dt, hook, &mut info, true);
-        // 4. damping and second half kick.
-        let alpha = self.config.local_damping;
-        {
-            let p = &mut self.particles;
-            p.body
-                .par_chunks_mut(PARTICLE_CHUNK)
-                .zip(p.force.par_chunks_mut(PARTICLE_CHUNK))
-                .zip(p.torque.par_chunks_mut(PARTICLE_CHUNK))
-                .zip(p.inv_inertia.par_chunks(PARTICLE_CHUNK))
-                .for_each(|(((b, f), t), ii)| {
-                    for k in 0..b.len() {
-                        let body = &mut b[k];
-                        if alpha > 0.0 {
-                            f[k] = local_damping(f[k], body.velocity, alpha);
-                            t[k] -= alpha * t[k].abs() * sign0(body.angular_velocity);
-                        }
-                        if !body.fixity.translation {
-                            body.velocity += half * body.inv_mass * f[k];
-                        }
-                        if !body.fixity.rotation {
-                            body.angular_velocity += half * ii[k] * t[k];
-                        }
-                    }
-                });
-        }
-        // 5. blow-up checks.
+        // 2. forces at x(t), with the velocities of t − Δt/2: contacts, walls, hooks.
+        self.compute_contact_forces(dt, &mut info);
         let limits = self.config.blow_up;
         if info.max_overlap_ratio > limits.max_overlap_ratio || info.max_overlap_ratio.is_nan() {
             return Err(self.overlap_error().into());
         }
+        let clock = std::time::Instant::now();
+        if H::ADDS_FORCES {
+            let n = self.particles.len();
+            self.extra_force.clear();
+            self.extra_force.resize(n, DVec2::ZERO);
+            self.extra_torque.clear();
+            self.extra_torque.resize(n, 0.0);
+            let view = EngineView {
+                bodies: &self.particles.body,
+                pair_keys: &self.list.keys,
+                time: self.time,
+                time_step: dt,
+            };
+            hook.add_forces(&view, &mut self.extra_force, &mut self.extra_torque);
+        }
+        self.stats.hook_seconds += clock.elapsed().as_secs_f64();
+        // 3. per particle: sum the forces, damp, kick to t + Δt/2, drift to t + Δt.
+        let clock = std::time::Instant::now();
+        let (drift_max, finite) = self.sum_and_integrate(dt, H::ADDS_FORCES);
+        self.stats.integrate_seconds += clock.elapsed().as_secs_f64();
+        self.time += dt;
+        self.steps += 1;
+        if !finite {
+            return Err(self.non_finite_error().into());
+        }
+        let half_skin = 0.5 * self.config.skin;
+        if drift_max > half_skin * half_skin {
+            self.list_stale = true;
+        }
+        // 4. kinetic-energy growth.
         if self.steps % limits.energy_check_interval == 0 {
             let e = self.kinetic_energy_deterministic();
             if !e.is_finite() {
@@ -892,29 +877,22 @@ impl Engine {
         }
     }
 
-    fn compute_forces(
-        &mut self,
-        dt: f64,
-        hook: &mut impl ForceHook,
-        info: &mut StepInfo,
-        advances_time: bool,
-    ) {
+    /// Contact forces of every candidate pair and particle–wall contact,
+    /// into their buffers (the per-particle sums come in the integration pass).
+    fn compute_contact_forces(&mut self, dt: f64, info: &mut StepInfo) {
         let nm = self.model.materials();
         let laws = &self.laws[..];
         let arm_cut = match self.config.contact_point {
             ContactPoint::MidOverlap => 0.5,
             ContactPoint::Surface => 0.0,
         };
-        let Particles {
-            body,
-            mass,
-            force,
-            torque,
-            external_force,
-            external_torque,
-            ..
-        } = &mut self.particles;
-        let bodies = &body[..];
+        let bodies = &self.particles.body[..];
+        let mut clock = std::time::Instant::now();
+        let mut lap = |slot: &mut f64| {
+            let now = std::time::Instant::now();
+            *slot += (now - clock).as_secs_f64();
+            clock = now;
+        };
         // Contact pairs, in parallel, into the pair-indexed buffer.
         let (max_ratio, broken) = self
             .list
@@ -963,44 +941,7 @@ impl Engine {
             .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1));
         info.max_overlap_ratio = max_ratio;
         info.bonds_broken += broken;
-
-        // Gather per particle, in pair order: first the pairs where it is
-        // second (their indices are smaller), then those where it is first.
-        let gravity = self.config.gravity;
-        let list = &self.list;
-        let pf = &self.pair_force[..];
-        let mass = &mass[..];
-        let ext_f = &external_force[..];
-        let ext_t = &external_torque[..];
-        force
-            .par_chunks_mut(PARTICLE_CHUNK)
-            .zip(torque.par_chunks_mut(PARTICLE_CHUNK))
-            .enumerate()
-            .for_each(|(c, (f, t))| {
-                let base = c * PARTICLE_CHUNK;
-                for k in 0..f.len() {
-                    let i = base + k;
-                    let r = bodies[i].radius;
-                    let mut force = mass[i] * gravity + ext_f[i];
-                    let mut ft_sum = 0.0;
-                    let mut cut_sum = 0.0;
-                    let (c0, c1) = (list.col_start[i] as usize, list.col_start[i + 1] as usize);
-                    for &pair in &list.col_pairs[c0..c1] {
-                        let e = &pf[pair as usize];
-                        force -= e.force;
-                        ft_sum += e.ft;
-                        cut_sum += e.ft_cut;
-                    }
-                    let (r0, r1) = (list.row_start[i] as usize, list.row_start[i + 1] as usize);
-                    for e in &pf[r0..r1] {
-                        force += e.force;
-                        ft_sum += e.ft;
-                        cut_sum += e.ft_cut;
-                    }
-                    f[k] = force;
-                    t[k] = ext_t[i] + (r * ft_sum - cut_sum);
-                }
-            });
+        lap(&mut self.stats.pair_seconds);
 
         // Walls: few contacts, in their sorted order.
         let mut wall_ratio = 0.0f64;
@@ -1009,6 +950,7 @@ impl Engine {
             let seg = &self.segments[s];
             let b = &bodies[i];
             let h = &mut self.wall_history[k];
+            self.wall_force[k] = PairForce::default();
             let Some(c) = seg.closest_point(b.position) else {
                 h.shear = 0.0;
                 continue;
@@ -1021,45 +963,132 @@ impl Engine {
                 continue;
             }
             let r = r2.sqrt();
-            let n = d / r;
+            let n = d * (1.0 / r);
             let overlap = b.radius - r;
             wall_ratio = wall_ratio.max(overlap / b.radius);
             let t = n.perp();
             let vn = b.velocity.dot(n);
-            let arm = b.radius - arm_cut * overlap;
-            let vt = b.velocity.dot(t) + b.angular_velocity * arm;
+            let cut = arm_cut * overlap;
+            let vt = b.velocity.dot(t) + b.angular_velocity * (b.radius - cut);
             let law = &laws[b.material as usize * nm + seg.material as usize];
             let meff = 1.0 / b.inv_mass;
             let (fnorm, ft, broke) = contact_kernel(law, overlap, vn, vt, meff, dt, h);
             info.bonds_broken += broke as usize;
-            force[i] += ft * t - fnorm * n;
-            torque[i] += arm * ft;
             self.wall_force[k] = PairForce {
                 force: ft * t - fnorm * n,
                 ft,
-                ft_cut: ft * (b.radius - arm),
+                ft_cut: ft * cut,
             };
         }
         info.max_overlap_ratio = info.max_overlap_ratio.max(wall_ratio);
+        lap(&mut self.stats.wall_seconds);
+        self.forces_valid = true;
+    }
 
-        let view = EngineView {
-            bodies,
-            pair_keys: &self.list.keys,
-            time: self.time,
-            time_step: dt,
-            advances_time,
-        };
-        hook.add_forces(&view, force, torque);
+    /// The per-particle pass: total force (gravity, loads, pairs in pair
+    /// order, walls, hooks), local damping, kick and drift. Returns the
+    /// largest squared displacement since the last neighbour build and
+    /// whether every position and velocity is finite.
+    fn sum_and_integrate(&mut self, dt: f64, with_extra: bool) -> (f64, bool) {
+        let gravity = self.config.gravity;
+        let alpha = self.config.local_damping;
+        let list = &self.list;
+        let pf = &self.pair_force[..];
+        let wf = &self.wall_force[..];
+        let extra_f = &self.extra_force[..];
+        let extra_t = &self.extra_torque[..];
+        let Particles {
+            body,
+            rotation,
+            mass,
+            inv_inertia,
+            force,
+            torque,
+            external_force,
+            external_torque,
+            ..
+        } = &mut self.particles;
+        let (mass, inv_inertia) = (&mass[..], &inv_inertia[..]);
+        let (ext_f, ext_t) = (&external_force[..], &external_torque[..]);
+        body.par_chunks_mut(PARTICLE_CHUNK)
+            .zip(force.par_chunks_mut(PARTICLE_CHUNK))
+            .zip(torque.par_chunks_mut(PARTICLE_CHUNK))
+            .zip(rotation.par_chunks_mut(PARTICLE_CHUNK))
+            .enumerate()
+            .map(|(c, (((b, f), t), rot))| {
+                let base = c * PARTICLE_CHUNK;
+                let mut drift = 0.0f64;
+                let mut finite = true;
+                for k in 0..b.len() {
+                    let i = base + k;
+                    let body = &mut b[k];
+                    // Sum in pair order: first the pairs where i is second
+                    // (their indices are smaller), then those where it is first.
+                    let mut sum = mass[i] * gravity + ext_f[i];
+                    let mut ft_sum = 0.0;
+                    let mut cut_sum = 0.0;
+                    let (c0, c1) = (list.col_start[i] as usize, list.col_start[i + 1] as usize);
+                    for &pair in &list.col_pairs[c0..c1] {
+                        let e = &pf[pair as usize];
+                        sum -= e.force;
+                        ft_sum += e.ft;
+                        cut_sum += e.ft_cut;
+                    }
+                    let (r0, r1) = (list.row_start[i] as usize, list.row_start[i + 1] as usize);
+                    for e in &pf[r0..r1] {
+                        sum += e.force;
+                        ft_sum += e.ft;
+                        cut_sum += e.ft_cut;
+                    }
+                    let (w0, w1) = (list.wall_start[i] as usize, list.wall_start[i + 1] as usize);
+                    for e in &wf[w0..w1] {
+                        sum += e.force;
+                        ft_sum += e.ft;
+                        cut_sum += e.ft_cut;
+                    }
+                    let mut moment = ext_t[i] + (body.radius * ft_sum - cut_sum);
+                    if with_extra {
+                        sum += extra_f[i];
+                        moment += extra_t[i];
+                    }
+                    f[k] = sum;
+                    t[k] = moment;
+                    if alpha > 0.0 {
+                        sum = local_damping(sum, body.velocity, alpha);
+                        moment -= alpha * moment.abs() * sign0(body.angular_velocity);
+                    }
+                    if !body.fixity.translation {
+                        body.velocity += dt * body.inv_mass * sum;
+                    }
+                    if !body.fixity.rotation {
+                        body.angular_velocity += dt * inv_inertia[i] * moment;
+                    }
+                    body.position += dt * body.velocity;
+                    rot[k] += dt * body.angular_velocity;
+                    drift = drift.max((body.position - list.position_at_build[i]).length_squared());
+                    finite &= body.position.is_finite() & body.velocity.is_finite();
+                }
+                (drift, finite)
+            })
+            .reduce(|| (0.0, true), |a, b| (a.0.max(b.0), a.1 & b.1))
     }
 
     /// Per-particle stress tensor from its contacts, `σ = (1/V) Σ_c x_c ⊗ f_c`
     /// (Pa), with `x_c` the contact point relative to the centre (at the
     /// radius along the normal), `f_c` the contact force on the particle and
     /// `V = π R² t`. Tension positive; rows `[[σxx, σxy], [σyx, σyy]]`.
-    /// Uses the forces of the last step.
-    pub fn particle_stress(&self) -> Vec<[[f64; 2]; 2]> {
+    /// From the forces of the last step, at the positions they were computed
+    /// for; `None` before the first step or after particles were added or
+    /// removed.
+    pub fn particle_stress(&self) -> Option<Vec<[[f64; 2]; 2]>> {
+        if !self.forces_valid {
+            return None;
+        }
         let p = &self.particles;
-        let bodies = &p.body;
+        let dt = self.dt.unwrap_or(0.0);
+        // Positions at the force evaluation: one drift back.
+        let at: Vec<DVec2> = p.body.iter().map(|b| b.position - dt * b.velocity).collect();
+        let radius = |i: usize| p.body[i].radius;
         let mut s = vec![[[0.0; 2]; 2]; p.len()];
         let add = |s: &mut [[f64; 2]; 2], x: DVec2, f: DVec2| {
             s[0][0] += x.x * f.x;
@@ -1067,40 +1096,33 @@ impl Engine {
             s[1][0] += x.y * f.x;
             s[1][1] += x.y * f.y;
         };
-        if self.forces_valid {
-            for (k, &key) in self.list.keys.iter().enumerate() {
-                let (i, j) = unpack(key);
-                let f = self.pair_force[k].force;
-                if f == DVec2::ZERO {
-                    continue;
-                }
-                let n = (bodies[j].position - bodies[i].position).normalize_or_zero();
-                add(&mut s[i], bodies[i].radius * n, f);
-                add(&mut s[j], -bodies[j].radius * n, -f);
+        for (k, &key) in self.list.keys.iter().enumerate() {
+            let (i, j) = unpack(key);
+            let f = self.pair_force[k].force;
+            if f == DVec2::ZERO {
+                continue;
             }
-            for (k, &key) in self.list.wall_keys.iter().enumerate() {
-                let (i, _) = unpack(key);
-                let f = self.wall_force[k].force;
-                if f == DVec2::ZERO {
-                    continue;
-                }
-                let Some(c) = self.segments[unpack(key).1].closest_point(bodies[i].position) else {
-                    continue;
-                };
-                let n = (c - bodies[i].position).normalize_or_zero();
-                add(&mut s[i], bodies[i].radius * n, f);
+            let n = (at[j] - at[i]).normalize_or_zero();
+            add(&mut s[i], radius(i) * n, f);
+            add(&mut s[j], -radius(j) * n, -f);
+        }
+        for (k, &key) in self.list.wall_keys.iter().enumerate() {
+            let (i, seg) = unpack(key);
+            let f = self.wall_force[k].force;
+            if f == DVec2::ZERO {
+                continue;
+            }
+            if let Some(c) = self.segments[seg].closest_point(at[i]) {
+                add(&mut s[i], radius(i) * (c - at[i]).normalize_or_zero(), f);
             }
         }
         for (i, si) in s.iter_mut().enumerate() {
-            let r = bodies[i].radius;
-            let v = std::f64::consts::PI * r * r * self.config.thickness;
-            for row in si.iter_mut() {
-                for x in row.iter_mut() {
-                    *x /= v;
-                }
+            let v = std::f64::consts::PI * radius(i) * radius(i) * self.config.thickness;
+            for x in si.iter_mut().flatten() {
+                *x /= v;
             }
         }
-        s
+        Some(s)
     }
 }
 

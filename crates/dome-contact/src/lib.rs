@@ -18,7 +18,8 @@
 //!
 //! Walls are rigid segments and polylines with the same laws. The neighbour
 //! list is a Verlet list with a skin, built with parry2d's BVH. Integration
-//! is velocity Verlet with optional PFC local damping. The critical step is
+//! is the central-difference (leapfrog) scheme, velocity Verlet with fused
+//! half kicks, with optional PFC local damping. The critical step is
 //! estimated from masses and stiffnesses ([`Engine::critical_time_step`]);
 //! a step above it is refused. A run that blows up stops with [`BlowUp`].
 //!

@@ -104,11 +104,11 @@ impl ParticleSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[repr(C, align(64))]
 pub struct Body {
-    /// Centre (m).
+    /// Centre (m) at the engine's time `t`.
     pub position: DVec2,
-    /// Velocity (m/s).
+    /// Velocity (m/s) at `t − Δt/2` (leapfrog): the one the last drift used.
     pub velocity: DVec2,
-    /// Angular velocity (rad/s, counter-clockwise positive).
+    /// Angular velocity (rad/s, counter-clockwise positive), at `t − Δt/2`.
     pub angular_velocity: f64,
     /// Radius (m).
     pub radius: f64,

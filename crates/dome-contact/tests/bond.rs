@@ -56,14 +56,16 @@ fn bond_breaks_in_tension_at_its_tensile_strength() {
     let gap_at_strength = TENSILE / KN;
     loop {
         let info = e.step().unwrap();
-        let gap = (e.particles().position(1) - e.particles().position(0)).length() - 2.0;
+        // The forces of a step act at the positions before its drift.
+        let gap = (e.particles().position(1) - e.particles().position(0)).length() - 2.0 - v * dt;
         if gap < gap_at_strength {
             // Below its strength the bond holds, and pulls back with k_n × gap.
             assert_eq!(info.bonds_broken, 0, "broke early at gap {gap}");
             assert_eq!(e.bond_count(), 1);
             let pull = e.particles().force()[1].x;
+            // (plus the rounding of the gap, reconstructed from positions)
             assert!(
-                (pull + KN * gap).abs() <= 1e-6 * KN * gap.max(1e-12),
+                (pull + KN * gap).abs() <= 1e-6 * KN * gap.abs() + KN * 1e-14,
                 "force {pull}, gap {gap}"
             );
         } else {

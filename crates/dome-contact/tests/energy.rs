@@ -9,26 +9,35 @@ use dome_contact::{ContactLaw, ContactModel, Engine, EngineConfig, ParticleSpec,
 const KN: f64 = 3.5e10;
 const G: f64 = 9.81;
 
-/// Total energy, and whether any spring is compressed.
+/// Total energy, and whether any spring is compressed, of the state at the
+/// last force evaluation: the leapfrog keeps `x(t + Δt)` and `v(t + Δt/2)`,
+/// so positions go back one drift and velocities half a kick, which is the
+/// synchronised state of velocity Verlet.
 fn total_energy(e: &Engine) -> (f64, bool) {
     let p = e.particles();
+    let dt = e.time_step().unwrap_or(0.0);
     let n = p.len();
-    let mut energy = p.kinetic_energy();
+    let at: Vec<DVec2> = (0..n).map(|i| p.position(i) - dt * p.velocity(i)).collect();
+    let mut energy = 0.0;
     let mut elastic = 0.0;
     for i in 0..n {
-        energy += p.mass()[i] * G * p.position(i).y;
-        let floor_overlap = p.radius(i) - p.position(i).y;
+        let m = p.mass()[i];
+        let v = p.velocity(i) - 0.5 * dt * p.force()[i] / m;
+        let w = p.bodies()[i].angular_velocity - 0.5 * dt * p.torque()[i] / p.inertia(i);
+        energy += 0.5 * m * v.length_squared() + 0.5 * p.inertia(i) * w * w;
+        energy += m * G * at[i].y;
+        let floor_overlap = p.radius(i) - at[i].y;
         if floor_overlap > 0.0 {
             elastic += 0.5 * KN * floor_overlap * floor_overlap;
         }
         for (wx, sign) in [(-6.0, 1.0), (6.0, -1.0)] {
-            let o = p.radius(i) - sign * (p.position(i).x - wx);
+            let o = p.radius(i) - sign * (at[i].x - wx);
             if o > 0.0 {
                 elastic += 0.5 * KN * o * o;
             }
         }
         for j in i + 1..n {
-            let o = p.radius(i) + p.radius(j) - (p.position(j) - p.position(i)).length();
+            let o = p.radius(i) + p.radius(j) - (at[j] - at[i]).length();
             if o > 0.0 {
                 elastic += 0.5 * KN * o * o;
             }
@@ -75,6 +84,7 @@ fn undamped_bouncing_disks_keep_their_energy_over_1e5_steps() {
         )
         .unwrap();
     }
+    e.step().unwrap();
     let (e0, _) = total_energy(&e);
     // In free flight under constant gravity velocity Verlet is exact, so
     // the energy between contacts shows the accumulated drift alone (inside

@@ -194,8 +194,9 @@ fn stress_of_a_disk_squeezed_between_two_walls() {
     .unwrap();
     e.add_particle(ParticleSpec::new(DVec2::ZERO, r, 2500.0))
         .unwrap();
+    assert!(e.particle_stress().is_none(), "no forces before the first step");
     e.step().unwrap();
-    let s = e.particle_stress()[0];
+    let s = e.particle_stress().expect("forces of the last step")[0];
     let f = ContactLaw::default().normal_stiffness * squeeze;
     let volume = std::f64::consts::PI * r * r;
     // Two contacts at ±R along y, each pushing inwards with F: σ_yy = −2RF/V.

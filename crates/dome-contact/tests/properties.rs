@@ -118,10 +118,12 @@ proptest! {
         let box_wall = vec![DVec2::new(-2.0, 45.0), DVec2::new(-2.0, -2.0), DVec2::new(20.0, -6.0), DVec2::new(42.0, -2.0), DVec2::new(42.0, 45.0)];
         e.add_wall(Wall::polyline(box_wall.clone(), 0)).unwrap();
         let mut rebuilds = 0;
-        // The first list is built when the step is resolved, at the initial positions.
-        e.resolve_time_step().unwrap();
         for step in 0..400 {
-            let info = if step == 0 { Default::default() } else { e.step().unwrap() };
+            if step > 0 {
+                e.step().unwrap();
+            }
+            // The list the next step's forces will use.
+            let rebuilt = e.update_neighbours();
             let p = e.particles();
             let n = p.len();
             let list: BTreeSet<(usize, usize)> = e.neighbour_pairs().collect();
@@ -148,12 +150,12 @@ proptest! {
             // Never a missed contact.
             prop_assert!(touching.is_subset(&list), "step {step}: missed {:?}", touching.difference(&list).collect::<Vec<_>>());
             prop_assert!(wall_touching.is_subset(&walls), "step {step}: missed wall contacts {:?}", wall_touching.difference(&walls).collect::<Vec<_>>());
-            if info.rebuilt || step == 0 {
-                rebuilds += info.rebuilt as usize;
+            if rebuilt {
+                rebuilds += 1;
                 prop_assert_eq!(&list, &brute, "step {}: list differs from brute force", step);
                 prop_assert_eq!(&walls, &wall_brute, "step {}: wall list differs from brute force", step);
             }
         }
-        prop_assert!(rebuilds > 0 || d.len() < 3);
+        prop_assert!(rebuilds > 1 || d.len() < 3, "{} rebuilds", rebuilds);
     }
 }
