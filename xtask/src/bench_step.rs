@@ -97,17 +97,14 @@ pub fn run(args: &Args) -> Result<()> {
             let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
             writeln!(w, "id,x,y,radius,vx,vy,omegaz")?;
             let ids = p.id();
+            // Velocities at t (the engine keeps those of t − Δt/2), as LAMMPS dumps them.
+            let synced = engine.synchronized_velocities()?;
             for (i, b) in p.bodies().iter().enumerate() {
+                let (v, spin) = synced[i];
                 writeln!(
                     w,
                     "{},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e}",
-                    disks[ids[i] as usize].id,
-                    b.position.x,
-                    b.position.y,
-                    b.radius,
-                    b.velocity.x,
-                    b.velocity.y,
-                    b.angular_velocity
+                    disks[ids[i] as usize].id, b.position.x, b.position.y, b.radius, v.x, v.y, spin
                 )?;
             }
         }

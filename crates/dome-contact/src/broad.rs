@@ -131,12 +131,13 @@ impl BroadPhase {
         // traversal was split between threads).
         let overlaps = self.particles.traverse_bvtt_single_tree_parallel::<false>();
         list.keys.clear();
-        list.keys.par_extend(overlaps.par_iter().filter_map(|&(a, b)| {
-            let (a, b) = (a.min(b) as usize, a.max(b) as usize);
-            let (p, q) = (&bodies[a], &bodies[b]);
-            let reach = p.radius + q.radius + skin;
-            ((q.position - p.position).length_squared() < reach * reach).then(|| pack(a, b))
-        }));
+        list.keys
+            .par_extend(overlaps.par_iter().filter_map(|&(a, b)| {
+                let (a, b) = (a.min(b) as usize, a.max(b) as usize);
+                let (p, q) = (&bodies[a], &bodies[b]);
+                let reach = p.radius + q.radius + skin;
+                ((q.position - p.position).length_squared() < reach * reach).then(|| pack(a, b))
+            }));
         list.keys.par_sort_unstable();
         list.keys.dedup();
 

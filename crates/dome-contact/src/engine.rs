@@ -756,7 +756,10 @@ impl Engine {
         self.stats.hook_seconds += clock.elapsed().as_secs_f64();
         // 3. per particle: sum the forces, damp, kick to t + Δt/2, drift to t + Δt.
         let clock = std::time::Instant::now();
-        let (drift_max, finite) = self.sum_and_integrate(dt, H::ADDS_FORCES);
+        // The first kick is a half kick: the velocities a scene starts from
+        // are those of t = 0, not of −Δt/2 (as in velocity Verlet).
+        let kick = if self.steps == 0 { 0.5 * dt } else { dt };
+        let (drift_max, finite) = self.sum_and_integrate(dt, kick, H::ADDS_FORCES);
         self.stats.integrate_seconds += clock.elapsed().as_secs_f64();
         self.time += dt;
         self.steps += 1;
@@ -798,6 +801,28 @@ impl Engine {
             }
         }
         Ok(info)
+    }
+
+    /// Velocities and angular velocities at the engine's time `t`, where the
+    /// stored ones are those of `t − Δt/2`: the mean of the stored ones and
+    /// those one step ahead, which a copy of the engine computes (contacts,
+    /// gravity, loads and damping; no force hook). For outputs, not for the
+    /// loop: it costs a step and a copy.
+    pub fn synchronized_velocities(&self) -> Result<Vec<(DVec2, f64)>, StepError> {
+        let mut ahead = self.clone();
+        ahead.step()?;
+        Ok(self
+            .particles
+            .body
+            .iter()
+            .zip(&ahead.particles.body)
+            .map(|(now, next)| {
+                (
+                    0.5 * (now.velocity + next.velocity),
+                    0.5 * (now.angular_velocity + next.angular_velocity),
+                )
+            })
+            .collect())
     }
 
     /// Kinetic energy summed in fixed-size chunks, so the value does not
@@ -989,7 +1014,7 @@ impl Engine {
     /// order, walls, hooks), local damping, kick and drift. Returns the
     /// largest squared displacement since the last neighbour build and
     /// whether every position and velocity is finite.
-    fn sum_and_integrate(&mut self, dt: f64, with_extra: bool) -> (f64, bool) {
+    fn sum_and_integrate(&mut self, dt: f64, kick: f64, with_extra: bool) -> (f64, bool) {
         let gravity = self.config.gravity;
         let alpha = self.config.local_damping;
         let list = &self.list;
@@ -1058,10 +1083,10 @@ impl Engine {
                         moment -= alpha * moment.abs() * sign0(body.angular_velocity);
                     }
                     if !body.fixity.translation {
-                        body.velocity += dt * body.inv_mass * sum;
+                        body.velocity += kick * body.inv_mass * sum;
                     }
                     if !body.fixity.rotation {
-                        body.angular_velocity += dt * inv_inertia[i] * moment;
+                        body.angular_velocity += kick * inv_inertia[i] * moment;
                     }
                     body.position += dt * body.velocity;
                     rot[k] += dt * body.angular_velocity;
@@ -1087,7 +1112,11 @@ impl Engine {
         let p = &self.particles;
         let dt = self.dt.unwrap_or(0.0);
         // Positions at the force evaluation: one drift back.
-        let at: Vec<DVec2> = p.body.iter().map(|b| b.position - dt * b.velocity).collect();
+        let at: Vec<DVec2> = p
+            .body
+            .iter()
+            .map(|b| b.position - dt * b.velocity)
+            .collect();
         let radius = |i: usize| p.body[i].radius;
         let mut s = vec![[[0.0; 2]; 2]; p.len()];
         let add = |s: &mut [[f64; 2]; 2], x: DVec2, f: DVec2| {

@@ -194,7 +194,10 @@ fn stress_of_a_disk_squeezed_between_two_walls() {
     .unwrap();
     e.add_particle(ParticleSpec::new(DVec2::ZERO, r, 2500.0))
         .unwrap();
-    assert!(e.particle_stress().is_none(), "no forces before the first step");
+    assert!(
+        e.particle_stress().is_none(),
+        "no forces before the first step"
+    );
     e.step().unwrap();
     let s = e.particle_stress().expect("forces of the last step")[0];
     let f = ContactLaw::default().normal_stiffness * squeeze;
@@ -320,4 +323,33 @@ fn non_finite_state_is_reported_not_written() {
         }
         other => panic!("{other}"),
     }
+}
+
+#[test]
+fn free_fall_is_integrated_exactly_from_the_initial_state() {
+    // Constant force: central differences with a half first kick are exact,
+    // x(t) = x0 + v0 t − g t²/2, and the synchronised velocity is v0 − g t.
+    let g = 9.81;
+    let mut e = engine(EngineConfig {
+        gravity: DVec2::new(0.0, -g),
+        local_damping: 0.0,
+        time_step: TimeStep::Fixed(1e-4),
+        ..EngineConfig::default()
+    });
+    let v0 = DVec2::new(3.0, 12.0);
+    e.add_particle(ParticleSpec::new(DVec2::new(0.0, 100.0), 1.0, 2500.0).with_velocity(v0))
+        .unwrap();
+    e.run(2000).unwrap();
+    let t = e.time();
+    let expected = DVec2::new(0.0, 100.0) + v0 * t + DVec2::new(0.0, -0.5 * g * t * t);
+    assert!(
+        (e.particles().position(0) - expected).length() < 1e-9,
+        "{} vs {expected}",
+        e.particles().position(0)
+    );
+    let (v, _) = e.synchronized_velocities().unwrap()[0];
+    assert!((v - (v0 + DVec2::new(0.0, -g * t))).length() < 1e-9, "{v}");
+    // The stored velocity is half a step behind.
+    let half = v0 + DVec2::new(0.0, -g * (t - 0.5e-4));
+    assert!((e.particles().velocity(0) - half).length() < 1e-9);
 }
