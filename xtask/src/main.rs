@@ -3,6 +3,7 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod bench_lammps;
 mod bench_step;
 
 /// dome-sim tasks: benchmarks, scenes, figures and reports.
@@ -17,10 +18,13 @@ struct Cli {
 enum Command {
     /// Run the column-collapse benchmark scene (../shared/bench) and print its throughput.
     BenchStep(bench_step::Args),
+    /// Run the column collapse in LAMMPS and in dome-sim side by side and print the ratio.
+    BenchLammps(bench_lammps::Args),
 }
 
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::BenchStep(args) => bench_step::run(&args),
+        Command::BenchLammps(args) => bench_lammps::run(&args),
     }
 }

@@ -27,6 +27,9 @@ pub(crate) struct NeighbourList {
     pub col_start: Vec<u32>,
     /// See `col_start`.
     pub col_pairs: Vec<u32>,
+    /// Particle bounds of the parts the force passes give one worker each
+    /// (the partition changes the speed, never the results).
+    pub part_bounds: Vec<u32>,
     /// Candidate particle–segment contacts as `(particle << 32) | segment`, sorted.
     pub wall_keys: Vec<u64>,
     /// Wall contacts of particle `p`: `wall_start[p]..wall_start[p + 1]`.
@@ -198,6 +201,18 @@ impl NeighbourList {
             self.col_start[p + 1] += self.col_start[p];
             self.wall_start[p + 1] += self.wall_start[p];
         }
+        // One part per worker thread, at equal shares of the pairs.
+        let parts = rayon::current_num_threads().clamp(1, n.max(1));
+        let pairs = self.keys.len();
+        self.part_bounds.clear();
+        self.part_bounds.push(0);
+        for s in 1..parts {
+            let target = (pairs * s / parts) as u32;
+            let at = (self.row_start.partition_point(|&r| r < target).min(n)) as u32;
+            let last = self.part_bounds.last().copied().unwrap_or(0);
+            self.part_bounds.push(at.max(last));
+        }
+        self.part_bounds.push(n as u32);
         self.col_pairs.clear();
         self.col_pairs.resize(self.keys.len(), 0);
         let mut fill: Vec<u32> = self.col_start[..n].to_vec();

@@ -25,9 +25,6 @@ use crate::law::{ContactModel, LawCoefficients};
 use crate::particles::{Body, ParticleSpec, Particles};
 use crate::wall::{Segment, Wall};
 
-/// Pairs per parallel work unit. Fixed, so the arithmetic never depends on
-/// the number of threads.
-const PAIR_CHUNK: usize = 1024;
 /// Particles per parallel work unit.
 const PARTICLE_CHUNK: usize = 512;
 
@@ -177,6 +174,10 @@ pub struct ContactHistory {
     pub shear: f64,
     /// The contact carries an intact contact bond.
     pub bonded: bool,
+    /// The pair's force slot holds a non-zero force (so a pair that stays
+    /// apart costs no store).
+    #[serde(skip)]
+    pub(crate) loaded: bool,
 }
 
 /// The force on the first body of a contact, stored per contact for the gather.
@@ -697,6 +698,8 @@ impl Engine {
         }
         self.history = carry_history(&self.list.keys, &old_keys, &old_hist);
         self.wall_history = carry_history(&self.list.wall_keys, &old_wall_keys, &old_wall_hist);
+        // Slots follow the new list; `loaded` flags assume zeroed slots.
+        self.pair_force.clear();
         self.pair_force
             .resize(self.list.keys.len(), PairForce::default());
         self.wall_force
@@ -919,13 +922,24 @@ impl Engine {
             clock = now;
         };
         // Contact pairs, in parallel, into the pair-indexed buffer.
-        let (max_ratio, broken) = self
+        // One contiguous part per worker, the same rows every step, so that
+        // each core keeps its own pairs and bodies in its cache.
+        let pair_bounds: Vec<u32> = self
             .list
-            .keys
-            .par_chunks(PAIR_CHUNK)
-            .zip(self.history.par_chunks_mut(PAIR_CHUNK))
-            .zip(self.pair_force.par_chunks_mut(PAIR_CHUNK))
-            .map(|((keys, hist), out)| {
+            .part_bounds
+            .iter()
+            .map(|&p| self.list.row_start[p as usize])
+            .collect();
+        let keys = &self.list.keys[..];
+        let parts: Vec<_> = split_at_bounds(&mut self.history, &pair_bounds)
+            .into_iter()
+            .zip(split_at_bounds(&mut self.pair_force, &pair_bounds))
+            .zip(pair_bounds.windows(2))
+            .map(|((hist, out), w)| (&keys[w[0] as usize..w[1] as usize], hist, out))
+            .collect();
+        let (max_ratio, broken) = parts
+            .into_par_iter()
+            .map(|(keys, hist, out)| {
                 let mut max_ratio = 0.0f64;
                 let mut broken = 0usize;
                 for k in 0..keys.len() {
@@ -936,10 +950,14 @@ impl Engine {
                     let rsum = p.radius + q.radius;
                     let h = &mut hist[k];
                     if r2 >= rsum * rsum && !h.bonded {
-                        h.shear = 0.0;
-                        out[k] = PairForce::default();
+                        if h.loaded {
+                            h.shear = 0.0;
+                            h.loaded = false;
+                            out[k] = PairForce::default();
+                        }
                         continue;
                     }
+                    h.loaded = true;
                     let r = r2.sqrt();
                     let n = d / r;
                     let overlap = rsum - r;
@@ -1035,13 +1053,18 @@ impl Engine {
         } = &mut self.particles;
         let (mass, inv_inertia) = (&mass[..], &inv_inertia[..]);
         let (ext_f, ext_t) = (&external_force[..], &external_torque[..]);
-        body.par_chunks_mut(PARTICLE_CHUNK)
-            .zip(force.par_chunks_mut(PARTICLE_CHUNK))
-            .zip(torque.par_chunks_mut(PARTICLE_CHUNK))
-            .zip(rotation.par_chunks_mut(PARTICLE_CHUNK))
-            .enumerate()
-            .map(|(c, (((b, f), t), rot))| {
-                let base = c * PARTICLE_CHUNK;
+        let bounds = &list.part_bounds;
+        let parts: Vec<_> = split_at_bounds(body, bounds)
+            .into_iter()
+            .zip(split_at_bounds(force, bounds))
+            .zip(split_at_bounds(torque, bounds))
+            .zip(split_at_bounds(rotation, bounds))
+            .zip(bounds.iter())
+            .collect();
+        parts
+            .into_par_iter()
+            .map(|((((b, f), t), rot), &start)| {
+                let base = start as usize;
                 let mut drift = 0.0f64;
                 let mut finite = true;
                 for k in 0..b.len() {
@@ -1275,4 +1298,16 @@ fn contact_kernel(
         ft *= ratio;
     }
     (fnorm, ft, broke)
+}
+
+/// Split `data` into the pieces `[bounds[b], bounds[b + 1])`, where `bounds`
+/// starts at 0 and ends at `data.len()`.
+fn split_at_bounds<'a, T>(mut data: &'a mut [T], bounds: &[u32]) -> Vec<&'a mut [T]> {
+    let mut parts = Vec::with_capacity(bounds.len().saturating_sub(1));
+    for w in bounds.windows(2) {
+        let (head, tail) = std::mem::take(&mut data).split_at_mut((w[1] - w[0]) as usize);
+        parts.push(head);
+        data = tail;
+    }
+    parts
 }
