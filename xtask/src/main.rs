@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 
 mod bench_lammps;
 mod bench_step;
+mod blake;
 
 /// dome-sim tasks: benchmarks, scenes, figures and reports.
 #[derive(Parser)]
@@ -20,11 +21,14 @@ enum Command {
     BenchStep(bench_step::Args),
     /// Run the column collapse in LAMMPS and in dome-sim side by side and print the ratio.
     BenchLammps(bench_lammps::Args),
+    /// Blake's (1990) dome: H, R_3D and V from τ₀ₐ, S, α and time, or τ₀ₐ from H and R_3D.
+    Blake(blake::Args),
 }
 
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::BenchStep(args) => bench_step::run(&args),
         Command::BenchLammps(args) => bench_lammps::run(&args),
+        Command::Blake(args) => blake::run(&args),
     }
 }
