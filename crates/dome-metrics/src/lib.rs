@@ -141,6 +141,22 @@ pub fn blake_height(
     Ok(c.height * (tau0a / (density * g)).powf(0.4) * s.powf(0.2) * t.powf(alpha / 5.0))
 }
 
+/// Blake dome height (m) for an erupted volume `volume` (m³): Eq. 20 with
+/// `S t^α` replaced by the volume, `c_H (τ/ρg)^(2/5) V^(1/5)`.
+pub fn blake_height_for_volume(
+    tau0a: f64,
+    density: f64,
+    g: f64,
+    volume: f64,
+    c: BlakeCoefficients,
+) -> Result<f64, MetricsError> {
+    positive("tau0a", tau0a)?;
+    positive("density", density)?;
+    positive("g", g)?;
+    check("volume", volume, volume >= 0.0, "finite and >= 0 m³")?;
+    Ok(c.height * (tau0a / (density * g)).powf(0.4) * volume.powf(0.2))
+}
+
 /// Blake dome radius `R_3D` (m) at time `t` (s) (Eq. 21).
 pub fn blake_radius(
     tau0a: f64,
@@ -469,6 +485,14 @@ mod tests {
         )
         .unwrap();
         assert!((h - 92.55).abs() < 0.1, "{h}");
+    }
+
+    #[test]
+    fn the_papers_98_m_is_eq_20_with_the_volume_of_eq_25() {
+        // ∫₀²³ Eq. 25 = (1.7341·23 − 0.0137·23²) m³/s·days.
+        let v = (1.7341 * 23.0 - 0.0137 * 23.0 * 23.0) * DAY;
+        let h = blake_height_for_volume(6e5, RHO, G, v, BlakeCoefficients::PAPER).unwrap();
+        assert!((h - 98.0).abs() < 0.2, "{h}");
     }
 
     #[test]
