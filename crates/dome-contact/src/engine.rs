@@ -940,46 +940,14 @@ impl Engine {
         let (max_ratio, broken) = parts
             .into_par_iter()
             .map(|(keys, hist, out)| {
-                let mut max_ratio = 0.0f64;
-                let mut broken = 0usize;
-                for k in 0..keys.len() {
-                    let (i, j) = unpack(keys[k]);
-                    let (p, q) = (&bodies[i], &bodies[j]);
-                    let d = q.position - p.position;
-                    let r2 = d.length_squared();
-                    let rsum = p.radius + q.radius;
-                    let h = &mut hist[k];
-                    if r2 >= rsum * rsum && !h.bonded {
-                        if h.loaded {
-                            h.shear = 0.0;
-                            h.loaded = false;
-                            out[k] = PairForce::default();
-                        }
-                        continue;
-                    }
-                    h.loaded = true;
-                    let r = r2.sqrt();
-                    let n = d / r;
-                    let overlap = rsum - r;
-                    max_ratio = max_ratio.max(overlap / p.radius.min(q.radius));
-                    let vrel = p.velocity - q.velocity;
-                    let t = n.perp();
-                    let vn = vrel.dot(n);
-                    let cut = arm_cut * overlap;
-                    let vt = vrel.dot(t)
-                        + p.angular_velocity * (p.radius - cut)
-                        + q.angular_velocity * (q.radius - cut);
-                    let meff = 1.0 / (p.inv_mass + q.inv_mass);
-                    let law = &laws[p.material as usize * nm + q.material as usize];
-                    let (fnorm, ft, b) = contact_kernel(law, overlap, vn, vt, meff, dt, h);
-                    broken += b as usize;
-                    out[k] = PairForce {
-                        force: ft * t - fnorm * n,
-                        ft,
-                        ft_cut: ft * cut,
-                    };
+                // One material: the law is a constant of the loop.
+                if nm == 1 {
+                    pair_loop(bodies, keys, hist, out, dt, arm_cut, |_, _| &laws[0])
+                } else {
+                    pair_loop(bodies, keys, hist, out, dt, arm_cut, |a, b| {
+                        &laws[a as usize * nm + b as usize]
+                    })
                 }
-                (max_ratio, broken)
             })
             .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1));
         info.max_overlap_ratio = max_ratio;
@@ -1064,43 +1032,55 @@ impl Engine {
         parts
             .into_par_iter()
             .map(|((((b, f), t), rot), &start)| {
-                let base = start as usize;
+                let (s, e) = (start as usize, start as usize + b.len());
                 let mut drift = 0.0f64;
                 let mut finite = true;
-                for k in 0..b.len() {
-                    let i = base + k;
-                    let body = &mut b[k];
-                    // Sum in pair order: first the pairs where i is second
-                    // (their indices are smaller), then those where it is first.
-                    let mut sum = mass[i] * gravity + ext_f[i];
+                // Zipped part-local slices: no bounds checks in the loop.
+                let per_particle = b
+                    .iter_mut()
+                    .zip(f.iter_mut())
+                    .zip(t.iter_mut())
+                    .zip(rot.iter_mut())
+                    .zip(&mass[s..e])
+                    .zip(&inv_inertia[s..e])
+                    .zip(ext_f[s..e].iter().zip(&ext_t[s..e]))
+                    .zip(&list.position_at_build[s..e])
+                    .zip(list.col_start[s..=e].windows(2))
+                    .zip(list.row_start[s..=e].windows(2))
+                    .zip(list.wall_start[s..=e].windows(2));
+                for (k, row) in per_particle.enumerate() {
+                    let (
+                        (((((((((body, f), t), rot), &m), &ii), (&ef, &et)), &built), col), own),
+                        walls,
+                    ) = row;
+                    // Sum in pair order: first the pairs where the particle is
+                    // second (their indices are smaller), then those where it is first.
+                    let mut sum = m * gravity + ef;
                     let mut ft_sum = 0.0;
                     let mut cut_sum = 0.0;
-                    let (c0, c1) = (list.col_start[i] as usize, list.col_start[i + 1] as usize);
-                    for &pair in &list.col_pairs[c0..c1] {
-                        let e = &pf[pair as usize];
-                        sum -= e.force;
-                        ft_sum += e.ft;
-                        cut_sum += e.ft_cut;
+                    for &pair in &list.col_pairs[col[0] as usize..col[1] as usize] {
+                        let c = &pf[pair as usize];
+                        sum -= c.force;
+                        ft_sum += c.ft;
+                        cut_sum += c.ft_cut;
                     }
-                    let (r0, r1) = (list.row_start[i] as usize, list.row_start[i + 1] as usize);
-                    for e in &pf[r0..r1] {
-                        sum += e.force;
-                        ft_sum += e.ft;
-                        cut_sum += e.ft_cut;
+                    for c in &pf[own[0] as usize..own[1] as usize] {
+                        sum += c.force;
+                        ft_sum += c.ft;
+                        cut_sum += c.ft_cut;
                     }
-                    let (w0, w1) = (list.wall_start[i] as usize, list.wall_start[i + 1] as usize);
-                    for e in &wf[w0..w1] {
-                        sum += e.force;
-                        ft_sum += e.ft;
-                        cut_sum += e.ft_cut;
+                    for c in &wf[walls[0] as usize..walls[1] as usize] {
+                        sum += c.force;
+                        ft_sum += c.ft;
+                        cut_sum += c.ft_cut;
                     }
-                    let mut moment = ext_t[i] + (body.radius * ft_sum - cut_sum);
+                    let mut moment = et + (body.radius * ft_sum - cut_sum);
                     if with_extra {
-                        sum += extra_f[i];
-                        moment += extra_t[i];
+                        sum += extra_f[s + k];
+                        moment += extra_t[s + k];
                     }
-                    f[k] = sum;
-                    t[k] = moment;
+                    *f = sum;
+                    *t = moment;
                     if alpha > 0.0 {
                         sum = local_damping(sum, body.velocity, alpha);
                         moment -= alpha * moment.abs() * sign0(body.angular_velocity);
@@ -1109,12 +1089,17 @@ impl Engine {
                         body.velocity += kick * body.inv_mass * sum;
                     }
                     if !body.fixity.rotation {
-                        body.angular_velocity += kick * inv_inertia[i] * moment;
+                        body.angular_velocity += kick * ii * moment;
                     }
                     body.position += dt * body.velocity;
-                    rot[k] += dt * body.angular_velocity;
-                    drift = drift.max((body.position - list.position_at_build[i]).length_squared());
-                    finite &= body.position.is_finite() & body.velocity.is_finite();
+                    *rot += dt * body.angular_velocity;
+                    let moved = (body.position - built).length_squared();
+                    if moved > drift {
+                        drift = moved;
+                    }
+                    // A non-finite force or velocity reaches the position in
+                    // this very drift; x + y is finite only if both are.
+                    finite &= (body.position.x + body.position.y).is_finite();
                 }
                 (drift, finite)
             })
@@ -1176,6 +1161,63 @@ impl Engine {
         }
         Some(s)
     }
+}
+
+/// The contact law over a run of candidate pairs, into their force slots.
+/// Returns the largest overlap over the smaller radius and the bonds broken.
+#[inline(always)]
+fn pair_loop<'a>(
+    bodies: &[Body],
+    keys: &[u64],
+    hist: &mut [ContactHistory],
+    out: &mut [PairForce],
+    dt: f64,
+    arm_cut: f64,
+    law_of: impl Fn(u16, u16) -> &'a LawCoefficients,
+) -> (f64, usize) {
+    // Largest overlap/radius, kept as a fraction and compared without dividing.
+    let (mut worst, mut worst_r) = (0.0f64, 1.0f64);
+    let mut broken = 0usize;
+    for ((&key, h), slot) in keys.iter().zip(hist.iter_mut()).zip(out.iter_mut()) {
+        let (i, j) = unpack(key);
+        let (p, q) = (&bodies[i], &bodies[j]);
+        let d = q.position - p.position;
+        let r2 = d.length_squared();
+        let rsum = p.radius + q.radius;
+        if r2 >= rsum * rsum && !h.bonded {
+            if h.loaded {
+                h.shear = 0.0;
+                h.loaded = false;
+                *slot = PairForce::default();
+            }
+            continue;
+        }
+        h.loaded = true;
+        let r = r2.sqrt();
+        let n = d / r;
+        let overlap = rsum - r;
+        let min_r = p.radius.min(q.radius);
+        if overlap * worst_r > worst * min_r {
+            (worst, worst_r) = (overlap, min_r);
+        }
+        let vrel = p.velocity - q.velocity;
+        let t = n.perp();
+        let vn = vrel.dot(n);
+        let cut = arm_cut * overlap;
+        let vt = vrel.dot(t)
+            + p.angular_velocity * (p.radius - cut)
+            + q.angular_velocity * (q.radius - cut);
+        let meff = 1.0 / (p.inv_mass + q.inv_mass);
+        let (fnorm, ft, b) =
+            contact_kernel(law_of(p.material, q.material), overlap, vn, vt, meff, dt, h);
+        broken += b as usize;
+        *slot = PairForce {
+            force: ft * t - fnorm * n,
+            ft,
+            ft_cut: ft * cut,
+        };
+    }
+    (worst / worst_r, broken)
 }
 
 /// `2/ω · (√(1+ζ²) − ζ)`: the stability limit of central differences on a
