@@ -72,9 +72,8 @@ pub fn run(args: &Args) -> Result<()> {
         );
         let share = |x: f64| 100.0 * x / wall;
         println!(
-            "time shares: pairs {:.1}%  walls {:.1}%  sum+integrate {:.1}%  neighbours {:.1}%",
+            "time shares: pairs {:.1}%  walls+sum+integrate {:.1}%  neighbours {:.1}%",
             share(stats.pair_seconds),
-            share(stats.wall_seconds),
             share(stats.integrate_seconds),
             share(stats.broad_phase_seconds)
         );

@@ -212,8 +212,6 @@ pub struct EngineStats {
     pub broad_phase_seconds: f64,
     /// The contact law over all candidate pairs.
     pub pair_seconds: f64,
-    /// Particle–wall contacts.
-    pub wall_seconds: f64,
     /// Extra force hooks.
     pub hook_seconds: f64,
     /// The per-particle pass: summing the forces, local damping, kick and drift.
@@ -762,12 +760,19 @@ impl Engine {
         // The first kick is a half kick: the velocities a scene starts from
         // are those of t = 0, not of −Δt/2 (as in velocity Verlet).
         let kick = if self.steps == 0 { 0.5 * dt } else { dt };
-        let (drift_max, finite) = self.sum_and_integrate(dt, kick, H::ADDS_FORCES);
+        let pass = self.sum_and_integrate(dt, kick, H::ADDS_FORCES);
+        let (drift_max, finite) = (pass.drift, pass.finite);
+        info.max_overlap_ratio = info.max_overlap_ratio.max(pass.wall_overlap_ratio);
+        info.bonds_broken += pass.wall_bonds_broken;
+        self.forces_valid = true;
         self.stats.integrate_seconds += clock.elapsed().as_secs_f64();
         self.time += dt;
         self.steps += 1;
         if !finite {
             return Err(self.non_finite_error().into());
+        }
+        if info.max_overlap_ratio > limits.max_overlap_ratio || info.max_overlap_ratio.is_nan() {
+            return Err(self.overlap_error().into());
         }
         let half_skin = 0.5 * self.config.skin;
         if drift_max > half_skin * half_skin {
@@ -953,59 +958,29 @@ impl Engine {
         info.max_overlap_ratio = max_ratio;
         info.bonds_broken += broken;
         lap(&mut self.stats.pair_seconds);
-
-        // Walls: few contacts, in their sorted order.
-        let mut wall_ratio = 0.0f64;
-        for (k, &key) in self.list.wall_keys.iter().enumerate() {
-            let (i, s) = unpack(key);
-            let seg = &self.segments[s];
-            let b = &bodies[i];
-            let h = &mut self.wall_history[k];
-            self.wall_force[k] = PairForce::default();
-            let Some(c) = seg.closest_point(b.position) else {
-                h.shear = 0.0;
-                continue;
-            };
-            // Normal from the particle towards the wall, as from i to j for pairs.
-            let d = c - b.position;
-            let r2 = d.length_squared();
-            if (r2 >= b.radius * b.radius && !h.bonded) || r2 == 0.0 {
-                h.shear = 0.0;
-                continue;
-            }
-            let r = r2.sqrt();
-            let n = d * (1.0 / r);
-            let overlap = b.radius - r;
-            wall_ratio = wall_ratio.max(overlap / b.radius);
-            let t = n.perp();
-            let vn = b.velocity.dot(n);
-            let cut = arm_cut * overlap;
-            let vt = b.velocity.dot(t) + b.angular_velocity * (b.radius - cut);
-            let law = &laws[b.material as usize * nm + seg.material as usize];
-            let meff = 1.0 / b.inv_mass;
-            let (fnorm, ft, broke) = contact_kernel(law, overlap, vn, vt, meff, dt, h);
-            info.bonds_broken += broke as usize;
-            self.wall_force[k] = PairForce {
-                force: ft * t - fnorm * n,
-                ft,
-                ft_cut: ft * cut,
-            };
-        }
-        info.max_overlap_ratio = info.max_overlap_ratio.max(wall_ratio);
-        lap(&mut self.stats.wall_seconds);
-        self.forces_valid = true;
     }
 
     /// The per-particle pass: total force (gravity, loads, pairs in pair
     /// order, walls, hooks), local damping, kick and drift. Returns the
     /// largest squared displacement since the last neighbour build and
     /// whether every position and velocity is finite.
-    fn sum_and_integrate(&mut self, dt: f64, kick: f64, with_extra: bool) -> (f64, bool) {
+    fn sum_and_integrate(&mut self, dt: f64, kick: f64, with_extra: bool) -> PassResult {
         let gravity = self.config.gravity;
         let alpha = self.config.local_damping;
         let list = &self.list;
         let pf = &self.pair_force[..];
-        let wf = &self.wall_force[..];
+        let segments = &self.segments[..];
+        let laws = &self.laws[..];
+        let nm = self.model.materials();
+        let arm_cut = match self.config.contact_point {
+            ContactPoint::MidOverlap => 0.5,
+            ContactPoint::Surface => 0.0,
+        };
+        let wall_bounds: Vec<u32> = list
+            .part_bounds
+            .iter()
+            .map(|&p| list.wall_start[p as usize])
+            .collect();
         let extra_f = &self.extra_force[..];
         let extra_t = &self.extra_torque[..];
         let Particles {
@@ -1027,14 +1002,18 @@ impl Engine {
             .zip(split_at_bounds(force, bounds))
             .zip(split_at_bounds(torque, bounds))
             .zip(split_at_bounds(rotation, bounds))
+            .zip(split_at_bounds(&mut self.wall_history, &wall_bounds))
+            .zip(split_at_bounds(&mut self.wall_force, &wall_bounds))
             .zip(bounds.iter())
             .collect();
         parts
             .into_par_iter()
-            .map(|((((b, f), t), rot), &start)| {
+            .map(|((((((b, f), t), rot), wall_hist), wall_out), &start)| {
                 let (s, e) = (start as usize, start as usize + b.len());
+                let w_base = list.wall_start[s] as usize;
                 let mut drift = 0.0f64;
                 let mut finite = true;
+                let (mut worst, mut worst_r, mut broken) = (0.0f64, 1.0f64, 0usize);
                 // Zipped part-local slices: no bounds checks in the loop.
                 let per_particle = b
                     .iter_mut()
@@ -1069,7 +1048,17 @@ impl Engine {
                         ft_sum += c.ft;
                         cut_sum += c.ft_cut;
                     }
-                    for c in &wf[walls[0] as usize..walls[1] as usize] {
+                    // Walls touch only this particle: evaluated here, before it moves.
+                    for w in walls[0] as usize..walls[1] as usize {
+                        let seg = &segments[unpack(list.wall_keys[w]).1];
+                        let law = &laws[body.material as usize * nm + seg.material as usize];
+                        let (c, overlap, broke) =
+                            wall_contact(body, seg, law, &mut wall_hist[w - w_base], arm_cut, dt);
+                        wall_out[w - w_base] = c;
+                        if overlap * worst_r > worst * body.radius {
+                            (worst, worst_r) = (overlap, body.radius);
+                        }
+                        broken += broke as usize;
                         sum += c.force;
                         ft_sum += c.ft;
                         cut_sum += c.ft_cut;
@@ -1101,9 +1090,14 @@ impl Engine {
                     // this very drift; x + y is finite only if both are.
                     finite &= (body.position.x + body.position.y).is_finite();
                 }
-                (drift, finite)
+                PassResult {
+                    drift,
+                    finite,
+                    wall_overlap_ratio: worst / worst_r,
+                    wall_bonds_broken: broken,
+                }
             })
-            .reduce(|| (0.0, true), |a, b| (a.0.max(b.0), a.1 & b.1))
+            .reduce(PassResult::default, PassResult::merge)
     }
 
     /// Per-particle stress tensor from its contacts, `σ = (1/V) Σ_c x_c ⊗ f_c`
@@ -1220,6 +1214,79 @@ fn pair_loop<'a>(
     (worst / worst_r, broken)
 }
 
+/// What the per-particle pass reports.
+#[derive(Debug, Clone, Copy)]
+struct PassResult {
+    /// Largest squared displacement since the last neighbour build (m²).
+    drift: f64,
+    /// Every position is finite.
+    finite: bool,
+    /// Largest wall overlap over the radius.
+    wall_overlap_ratio: f64,
+    /// Wall bonds broken.
+    wall_bonds_broken: usize,
+}
+
+impl Default for PassResult {
+    fn default() -> Self {
+        Self {
+            drift: 0.0,
+            finite: true,
+            wall_overlap_ratio: 0.0,
+            wall_bonds_broken: 0,
+        }
+    }
+}
+
+impl PassResult {
+    fn merge(self, o: Self) -> Self {
+        Self {
+            drift: self.drift.max(o.drift),
+            finite: self.finite & o.finite,
+            wall_overlap_ratio: self.wall_overlap_ratio.max(o.wall_overlap_ratio),
+            wall_bonds_broken: self.wall_bonds_broken + o.wall_bonds_broken,
+        }
+    }
+}
+
+/// The contact of body `b` with a wall segment: the force (on the body),
+/// the overlap, and whether a bond broke.
+#[inline(always)]
+fn wall_contact(
+    b: &Body,
+    seg: &Segment,
+    law: &LawCoefficients,
+    h: &mut ContactHistory,
+    arm_cut: f64,
+    dt: f64,
+) -> (PairForce, f64, bool) {
+    let Some(c) = seg.closest_point(b.position) else {
+        h.shear = 0.0;
+        return (PairForce::default(), 0.0, false);
+    };
+    // Normal from the particle towards the wall, as from i to j for pairs.
+    let d = c - b.position;
+    let r2 = d.length_squared();
+    if (r2 >= b.radius * b.radius && !h.bonded) || r2 == 0.0 {
+        h.shear = 0.0;
+        return (PairForce::default(), 0.0, false);
+    }
+    let r = r2.sqrt();
+    let n = d * (1.0 / r);
+    let overlap = b.radius - r;
+    let t = n.perp();
+    let vn = b.velocity.dot(n);
+    let cut = arm_cut * overlap;
+    let vt = b.velocity.dot(t) + b.angular_velocity * (b.radius - cut);
+    let (fnorm, ft, broke) = contact_kernel(law, overlap, vn, vt, 1.0 / b.inv_mass, dt, h);
+    let force = PairForce {
+        force: ft * t - fnorm * n,
+        ft,
+        ft_cut: ft * cut,
+    };
+    (force, overlap, broke)
+}
+
 /// `2/ω · (√(1+ζ²) − ζ)`: the stability limit of central differences on a
 /// damped oscillator.
 fn step_limit(omega2: f64, zeta: f64) -> f64 {
@@ -1266,24 +1333,26 @@ fn keep_bonded(keys: &mut Vec<u64>, old_keys: &[u64], old_hist: &[ContactHistory
 }
 
 /// History for the sorted `keys`, copied from the sorted old list where a
-/// contact was already there (merge join), fresh otherwise.
+/// contact was already there (merge join, in parallel chunks), fresh otherwise.
 fn carry_history(
     keys: &[u64],
     old_keys: &[u64],
     old_hist: &[ContactHistory],
 ) -> Vec<ContactHistory> {
-    let mut out = Vec::with_capacity(keys.len());
-    let mut o = 0;
-    for &k in keys {
-        while o < old_keys.len() && old_keys[o] < k {
-            o += 1;
-        }
-        if o < old_keys.len() && old_keys[o] == k {
-            out.push(old_hist[o]);
-        } else {
-            out.push(ContactHistory::default());
-        }
-    }
+    let mut out = vec![ContactHistory::default(); keys.len()];
+    out.par_chunks_mut(4096)
+        .zip(keys.par_chunks(4096))
+        .for_each(|(out, keys)| {
+            let mut o = old_keys.partition_point(|&k| k < keys[0]);
+            for (slot, &k) in out.iter_mut().zip(keys) {
+                while o < old_keys.len() && old_keys[o] < k {
+                    o += 1;
+                }
+                if o < old_keys.len() && old_keys[o] == k {
+                    *slot = old_hist[o];
+                }
+            }
+        });
     out
 }
 
