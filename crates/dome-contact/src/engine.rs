@@ -5,12 +5,17 @@
 //! steps. From positions `x(t)` and velocities `v(t − Δt/2)`:
 //! 1. the neighbour list is rebuilt if the last drift took some particle
 //!    more than half the skin from where it was at the last build;
-//! 2. forces at `x(t)`: contact pairs in parallel into a pair-indexed buffer,
-//!    then gathered per particle in pair order (bit-identical for any thread
-//!    count), walls, gravity, external loads, extra force hooks;
-//! 3. local damping, kick `v(t + Δt/2) = v(t − Δt/2) + Δt F/m`, drift
+//! 2. the contact law of every candidate pair, in parallel, into a
+//!    pair-indexed buffer; extra force hooks;
+//! 3. one parallel pass per particle: its wall contacts, the sum of its
+//!    forces in pair order (bit-identical for any thread count), gravity and
+//!    loads, local damping, kick `v(t + Δt/2) = v(t − Δt/2) + Δt F/m` and drift
 //!    `x(t + Δt) = x(t) + Δt v(t + Δt/2)` (the same for rotation);
 //! 4. blow-up checks.
+//!
+//! Work is split into one contiguous part of the particles (and their pairs)
+//! per worker thread, the same every step, so each core keeps its data; the
+//! split changes the speed, never the results.
 //!
 //! The arithmetic is that of LAMMPS's `nve/sphere` to rounding: its forces
 //! at `x(t)` also see `v(t − Δt/2)`.
@@ -25,7 +30,8 @@ use crate::law::{ContactModel, LawCoefficients};
 use crate::particles::{Body, ParticleSpec, Particles};
 use crate::wall::{Segment, Wall};
 
-/// Particles per parallel work unit.
+/// Particles per chunk of the kinetic-energy sum: fixed, so that the sum is
+/// the same whatever the number of threads.
 const PARTICLE_CHUNK: usize = 512;
 
 /// How the time step is chosen.
@@ -837,10 +843,21 @@ impl Engine {
     /// depend on the thread count.
     fn kinetic_energy_deterministic(&self) -> f64 {
         let p = &self.particles;
-        let partial: Vec<f64> = (0..p.len())
-            .collect::<Vec<_>>()
+        let partial: Vec<f64> = p
+            .body
             .par_chunks(PARTICLE_CHUNK)
-            .map(|c| c.iter().map(|&i| p.kinetic_energy_of(i)).sum::<f64>())
+            .zip(p.mass.par_chunks(PARTICLE_CHUNK))
+            .zip(p.inv_inertia.par_chunks(PARTICLE_CHUNK))
+            .map(|((b, m), ii)| {
+                b.iter()
+                    .zip(m)
+                    .zip(ii)
+                    .map(|((b, &m), &ii)| {
+                        0.5 * m * b.velocity.length_squared()
+                            + 0.5 * b.angular_velocity * b.angular_velocity / ii
+                    })
+                    .sum::<f64>()
+            })
             .collect();
         partial.iter().sum()
     }
