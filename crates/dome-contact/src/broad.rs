@@ -38,6 +38,9 @@ pub(crate) struct NeighbourList {
     pub position_at_build: Vec<DVec2>,
 }
 
+/// Fewest candidate pairs worth a part (a worker) of their own.
+const MIN_PAIRS_PER_PART: usize = 2048;
+
 /// Split a pair key.
 #[inline(always)]
 pub(crate) fn unpack(key: u64) -> (usize, usize) {
@@ -202,8 +205,12 @@ impl NeighbourList {
             self.wall_start[p + 1] += self.wall_start[p];
         }
         // One part per worker thread, at equal shares of the pairs.
-        let parts = rayon::current_num_threads().clamp(1, n.max(1));
         let pairs = self.keys.len();
+        // Small systems stay on the calling thread: handing a few
+        // microseconds of work to a pool costs more than it saves.
+        let parts = rayon::current_num_threads()
+            .min(pairs / MIN_PAIRS_PER_PART)
+            .clamp(1, n.max(1));
         self.part_bounds.clear();
         self.part_bounds.push(0);
         for s in 1..parts {

@@ -843,22 +843,31 @@ impl Engine {
     /// depend on the thread count.
     fn kinetic_energy_deterministic(&self) -> f64 {
         let p = &self.particles;
-        let partial: Vec<f64> = p
-            .body
-            .par_chunks(PARTICLE_CHUNK)
-            .zip(p.mass.par_chunks(PARTICLE_CHUNK))
-            .zip(p.inv_inertia.par_chunks(PARTICLE_CHUNK))
-            .map(|((b, m), ii)| {
-                b.iter()
-                    .zip(m)
-                    .zip(ii)
-                    .map(|((b, &m), &ii)| {
-                        0.5 * m * b.velocity.length_squared()
-                            + 0.5 * b.angular_velocity * b.angular_velocity / ii
-                    })
-                    .sum::<f64>()
-            })
-            .collect();
+        let chunk_sum = |((b, m), ii): ((&[Body], &[f64]), &[f64])| -> f64 {
+            b.iter()
+                .zip(m)
+                .zip(ii)
+                .map(|((b, &m), &ii)| {
+                    0.5 * m * b.velocity.length_squared()
+                        + 0.5 * b.angular_velocity * b.angular_velocity / ii
+                })
+                .sum()
+        };
+        let partial: Vec<f64> = if p.len() <= 4 * PARTICLE_CHUNK {
+            p.body
+                .chunks(PARTICLE_CHUNK)
+                .zip(p.mass.chunks(PARTICLE_CHUNK))
+                .zip(p.inv_inertia.chunks(PARTICLE_CHUNK))
+                .map(chunk_sum)
+                .collect()
+        } else {
+            p.body
+                .par_chunks(PARTICLE_CHUNK)
+                .zip(p.mass.par_chunks(PARTICLE_CHUNK))
+                .zip(p.inv_inertia.par_chunks(PARTICLE_CHUNK))
+                .map(chunk_sum)
+                .collect()
+        };
         partial.iter().sum()
     }
 
@@ -873,8 +882,6 @@ impl Engine {
                 || !p.kinetic_energy_of(i).is_finite()
             {
                 BlowUpQuantity::Velocity
-            } else if !p.force[i].is_finite() || !p.torque[i].is_finite() {
-                BlowUpQuantity::Force
             } else {
                 continue;
             };
@@ -959,9 +966,11 @@ impl Engine {
             .zip(pair_bounds.windows(2))
             .map(|((hist, out), w)| (&keys[w[0] as usize..w[1] as usize], hist, out))
             .collect();
-        let (max_ratio, broken) = parts
-            .into_par_iter()
-            .map(|(keys, hist, out)| {
+        let (max_ratio, broken) = run_parts(
+            parts,
+            (0.0f64, 0usize),
+            |a, b| (a.0.max(b.0), a.1 + b.1),
+            |(keys, hist, out)| {
                 // One material: the law is a constant of the loop.
                 if nm == 1 {
                     pair_loop(bodies, keys, hist, out, dt, arm_cut, |_, _| &laws[0])
@@ -970,8 +979,8 @@ impl Engine {
                         &laws[a as usize * nm + b as usize]
                     })
                 }
-            })
-            .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1));
+            },
+        );
         info.max_overlap_ratio = max_ratio;
         info.bonds_broken += broken;
         lap(&mut self.stats.pair_seconds);
@@ -989,43 +998,38 @@ impl Engine {
         let segments = &self.segments[..];
         let laws = &self.laws[..];
         let nm = self.model.materials();
-        let arm_cut = match self.config.contact_point {
-            ContactPoint::MidOverlap => 0.5,
-            ContactPoint::Surface => 0.0,
-        };
+        let arm_cut = self.arm_cut();
         let wall_bounds: Vec<u32> = list
             .part_bounds
             .iter()
             .map(|&p| list.wall_start[p as usize])
             .collect();
-        let extra_f = &self.extra_force[..];
-        let extra_t = &self.extra_torque[..];
+        let (extra_f, extra_t) = (&self.extra_force[..], &self.extra_torque[..]);
         let Particles {
             body,
             rotation,
-            mass,
             inv_inertia,
-            force,
-            torque,
             external_force,
             external_torque,
+            has_loads,
             ..
         } = &mut self.particles;
-        let (mass, inv_inertia) = (&mass[..], &inv_inertia[..]);
+        let with_loads = *has_loads;
+        let inv_inertia = &inv_inertia[..];
         let (ext_f, ext_t) = (&external_force[..], &external_torque[..]);
         let bounds = &list.part_bounds;
         let parts: Vec<_> = split_at_bounds(body, bounds)
             .into_iter()
-            .zip(split_at_bounds(force, bounds))
-            .zip(split_at_bounds(torque, bounds))
             .zip(split_at_bounds(rotation, bounds))
             .zip(split_at_bounds(&mut self.wall_history, &wall_bounds))
             .zip(split_at_bounds(&mut self.wall_force, &wall_bounds))
             .zip(bounds.iter())
             .collect();
-        parts
-            .into_par_iter()
-            .map(|((((((b, f), t), rot), wall_hist), wall_out), &start)| {
+        run_parts(
+            parts,
+            PassResult::default(),
+            PassResult::merge,
+            |((((b, rot), wall_hist), wall_out), &start)| {
                 let (s, e) = (start as usize, start as usize + b.len());
                 let w_base = list.wall_start[s] as usize;
                 let mut drift = 0.0f64;
@@ -1034,37 +1038,16 @@ impl Engine {
                 // Zipped part-local slices: no bounds checks in the loop.
                 let per_particle = b
                     .iter_mut()
-                    .zip(f.iter_mut())
-                    .zip(t.iter_mut())
                     .zip(rot.iter_mut())
-                    .zip(&mass[s..e])
                     .zip(&inv_inertia[s..e])
-                    .zip(ext_f[s..e].iter().zip(&ext_t[s..e]))
                     .zip(&list.position_at_build[s..e])
                     .zip(list.col_start[s..=e].windows(2))
                     .zip(list.row_start[s..=e].windows(2))
                     .zip(list.wall_start[s..=e].windows(2));
                 for (k, row) in per_particle.enumerate() {
-                    let (
-                        (((((((((body, f), t), rot), &m), &ii), (&ef, &et)), &built), col), own),
-                        walls,
-                    ) = row;
-                    // Sum in pair order: first the pairs where the particle is
-                    // second (their indices are smaller), then those where it is first.
-                    let mut sum = m * gravity + ef;
-                    let mut ft_sum = 0.0;
-                    let mut cut_sum = 0.0;
-                    for &pair in &list.col_pairs[col[0] as usize..col[1] as usize] {
-                        let c = &pf[pair as usize];
-                        sum -= c.force;
-                        ft_sum += c.ft;
-                        cut_sum += c.ft_cut;
-                    }
-                    for c in &pf[own[0] as usize..own[1] as usize] {
-                        sum += c.force;
-                        ft_sum += c.ft;
-                        cut_sum += c.ft_cut;
-                    }
+                    let ((((((body, rot), &ii), &built), col), own), walls) = row;
+                    let i = s + k;
+                    let (mut sum, mut ft_sum, mut cut_sum) = pair_sums(list, pf, col, own);
                     // Walls touch only this particle: evaluated here, before it moves.
                     for w in walls[0] as usize..walls[1] as usize {
                         let seg = &segments[unpack(list.wall_keys[w]).1];
@@ -1080,22 +1063,28 @@ impl Engine {
                         ft_sum += c.ft;
                         cut_sum += c.ft_cut;
                     }
-                    let mut moment = et + (body.radius * ft_sum - cut_sum);
-                    if with_extra {
-                        sum += extra_f[s + k];
-                        moment += extra_t[s + k];
+                    let mut moment = body.radius * ft_sum - cut_sum;
+                    if with_loads {
+                        sum += ext_f[i];
+                        moment += ext_t[i];
                     }
-                    *f = sum;
-                    *t = moment;
+                    if with_extra {
+                        sum += extra_f[i];
+                        moment += extra_t[i];
+                    }
+                    // In accelerations, gravity needs no mass; PFC's damping
+                    // of the force, α|F|sign(v), is α|a|sign(v) times m.
+                    let mut accel = gravity + body.inv_mass * sum;
+                    let mut spin_accel = ii * moment;
                     if alpha > 0.0 {
-                        sum = local_damping(sum, body.velocity, alpha);
-                        moment -= alpha * moment.abs() * sign0(body.angular_velocity);
+                        accel = local_damping(accel, body.velocity, alpha);
+                        spin_accel -= alpha * spin_accel.abs() * sign0(body.angular_velocity);
                     }
                     if !body.fixity.translation {
-                        body.velocity += kick * body.inv_mass * sum;
+                        body.velocity += kick * accel;
                     }
                     if !body.fixity.rotation {
-                        body.angular_velocity += kick * ii * moment;
+                        body.angular_velocity += kick * spin_accel;
                     }
                     body.position += dt * body.velocity;
                     *rot += dt * body.angular_velocity;
@@ -1113,8 +1102,54 @@ impl Engine {
                     wall_overlap_ratio: worst / worst_r,
                     wall_bonds_broken: broken,
                 }
-            })
-            .reduce(PassResult::default, PassResult::merge)
+            },
+        )
+    }
+
+    fn arm_cut(&self) -> f64 {
+        match self.config.contact_point {
+            ContactPoint::MidOverlap => 0.5,
+            ContactPoint::Surface => 0.0,
+        }
+    }
+
+    /// The total force (N) and torque (N m) on each particle at the last
+    /// force evaluation, at `x(t − Δt)`: gravity, loads, contacts, walls and
+    /// force hooks, before local damping. `None` before the first step or
+    /// after particles were added or removed.
+    pub fn forces(&self) -> Option<(Vec<DVec2>, Vec<f64>)> {
+        if !self.forces_valid {
+            return None;
+        }
+        let p = &self.particles;
+        let list = &self.list;
+        let n = p.len();
+        let with_extra = self.extra_force.len() == n;
+        let mut force = Vec::with_capacity(n);
+        let mut torque = Vec::with_capacity(n);
+        for i in 0..n {
+            let (mut sum, mut ft_sum, mut cut_sum) = pair_sums(
+                list,
+                &self.pair_force,
+                &list.col_start[i..i + 2],
+                &list.row_start[i..i + 2],
+            );
+            for c in &self.wall_force[list.wall_start[i] as usize..list.wall_start[i + 1] as usize]
+            {
+                sum += c.force;
+                ft_sum += c.ft;
+                cut_sum += c.ft_cut;
+            }
+            let mut moment = p.body[i].radius * ft_sum - cut_sum + p.external_torque[i];
+            sum += p.external_force[i];
+            if with_extra {
+                sum += self.extra_force[i];
+                moment += self.extra_torque[i];
+            }
+            force.push(sum + p.mass[i] * self.config.gravity);
+            torque.push(moment);
+        }
+        Some((force, torque))
     }
 
     /// Per-particle stress tensor from its contacts, `σ = (1/V) Σ_c x_c ⊗ f_c`
@@ -1229,6 +1264,48 @@ fn pair_loop<'a>(
         };
     }
     (worst / worst_r, broken)
+}
+
+/// The pair forces on one particle in pair order: those where it is second
+/// (`col`, smaller pair indices), then those where it is first (`own`).
+/// Returns the force and the two parts of the torque, `Σ f_t` and `Σ f_t c`.
+#[inline(always)]
+fn pair_sums(
+    list: &NeighbourList,
+    pf: &[PairForce],
+    col: &[u32],
+    own: &[u32],
+) -> (DVec2, f64, f64) {
+    let mut sum = DVec2::ZERO;
+    let (mut ft_sum, mut cut_sum) = (0.0, 0.0);
+    for &pair in &list.col_pairs[col[0] as usize..col[1] as usize] {
+        let c = &pf[pair as usize];
+        sum -= c.force;
+        ft_sum += c.ft;
+        cut_sum += c.ft_cut;
+    }
+    for c in &pf[own[0] as usize..own[1] as usize] {
+        sum += c.force;
+        ft_sum += c.ft;
+        cut_sum += c.ft_cut;
+    }
+    (sum, ft_sum, cut_sum)
+}
+
+/// Run `work` on each part, in parallel when there is more than one, and
+/// fold the results with `merge` (associative, so any grouping is the same).
+fn run_parts<P: Send, R: Send + Copy + Sync>(
+    parts: Vec<P>,
+    identity: R,
+    merge: impl Fn(R, R) -> R + Sync + Send,
+    work: impl Fn(P) -> R + Sync + Send,
+) -> R {
+    if parts.len() == 1 {
+        // One part: stay on this thread (no hand-over to the pool).
+        parts.into_iter().map(work).fold(identity, merge)
+    } else {
+        parts.into_par_iter().map(work).reduce(|| identity, merge)
+    }
 }
 
 /// What the per-particle pass reports.

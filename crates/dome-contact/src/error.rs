@@ -68,8 +68,6 @@ pub enum BlowUpQuantity {
     Position,
     /// A velocity or angular velocity became NaN or infinite.
     Velocity,
-    /// A force or torque became NaN or infinite.
-    Force,
     /// Two bodies overlap by more than the allowed fraction of the smaller radius.
     Overlap,
     /// The total kinetic energy kept growing geometrically over consecutive checks.
@@ -81,7 +79,6 @@ impl std::fmt::Display for BlowUpQuantity {
         let s = match self {
             Self::Position => "position",
             Self::Velocity => "velocity",
-            Self::Force => "force",
             Self::Overlap => "overlap / radius",
             Self::KineticEnergy => "kinetic-energy growth factor",
         };

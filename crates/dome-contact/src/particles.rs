@@ -130,11 +130,11 @@ pub struct Particles {
     pub(crate) rotation: Vec<f64>,
     pub(crate) mass: Vec<f64>,
     pub(crate) inv_inertia: Vec<f64>,
-    pub(crate) force: Vec<DVec2>,
-    pub(crate) torque: Vec<f64>,
     pub(crate) external_force: Vec<DVec2>,
     pub(crate) external_torque: Vec<f64>,
     pub(crate) next_id: u64,
+    /// Some external force or torque was set (else the loop skips them).
+    pub(crate) has_loads: bool,
 }
 
 impl Particles {
@@ -178,14 +178,6 @@ impl Particles {
     pub fn inertia(&self, i: usize) -> f64 {
         1.0 / self.inv_inertia[i]
     }
-    /// Total force of the last step on each particle, gravity and damping included (N).
-    pub fn force(&self) -> &[DVec2] {
-        &self.force
-    }
-    /// Total torque of the last step (N m).
-    pub fn torque(&self) -> &[f64] {
-        &self.torque
-    }
 
     /// Set the velocity of particle `i` (m/s); for a particle with fixed
     /// translation this is its prescribed velocity.
@@ -211,6 +203,7 @@ impl Particles {
         finite("external_force.x", f.x)?;
         finite("external_force.y", f.y)?;
         self.external_force[i] = f;
+        self.has_loads |= f != DVec2::ZERO;
         Ok(())
     }
 
@@ -218,6 +211,7 @@ impl Particles {
     pub fn set_external_torque(&mut self, i: usize, t: f64) -> Result<(), ContactError> {
         self.check_index(i)?;
         self.external_torque[i] = finite("external_torque", t)?;
+        self.has_loads |= t != 0.0;
         Ok(())
     }
 
@@ -287,8 +281,6 @@ impl Particles {
         self.rotation.push(0.0);
         self.mass.push(mass);
         self.inv_inertia.push(1.0 / inertia);
-        self.force.push(DVec2::ZERO);
-        self.torque.push(0.0);
         self.external_force.push(DVec2::ZERO);
         self.external_torque.push(0.0);
         self.len() - 1
@@ -311,8 +303,6 @@ impl Particles {
         filter(&mut self.rotation, keep);
         filter(&mut self.mass, keep);
         filter(&mut self.inv_inertia, keep);
-        filter(&mut self.force, keep);
-        filter(&mut self.torque, keep);
         filter(&mut self.external_force, keep);
         filter(&mut self.external_torque, keep);
     }

@@ -62,7 +62,7 @@ fn bond_breaks_in_tension_at_its_tensile_strength() {
             // Below its strength the bond holds, and pulls back with k_n × gap.
             assert_eq!(info.bonds_broken, 0, "broke early at gap {gap}");
             assert_eq!(e.bond_count(), 1);
-            let pull = e.particles().force()[1].x;
+            let pull = e.forces().unwrap().0[1].x;
             // (plus the rounding of the gap, reconstructed from positions)
             assert!(
                 (pull + KN * gap).abs() <= 1e-6 * KN * gap.abs() + KN * 1e-14,
@@ -77,7 +77,7 @@ fn bond_breaks_in_tension_at_its_tensile_strength() {
     }
     // Broken for good: separated disks feel nothing.
     e.step().unwrap();
-    assert_eq!(e.particles().force()[1], DVec2::ZERO);
+    assert_eq!(e.forces().unwrap().0[1], DVec2::ZERO);
 }
 
 #[test]
@@ -96,7 +96,7 @@ fn bond_breaks_in_shear_at_its_shear_strength() {
                 slip < slip_at_strength * (1.0 + 1e-9),
                 "held past strength: slip {slip}"
             );
-            let shear_force = e.particles().force()[1].y.abs();
+            let shear_force = e.forces().unwrap().0[1].y.abs();
             assert!(shear_force > 0.0 || slip < 1e-12);
         } else {
             assert!(

@@ -18,12 +18,13 @@ fn total_energy(e: &Engine) -> (f64, bool) {
     let dt = e.time_step().unwrap_or(0.0);
     let n = p.len();
     let at: Vec<DVec2> = (0..n).map(|i| p.position(i) - dt * p.velocity(i)).collect();
+    let (force, torque) = e.forces().unwrap();
     let mut energy = 0.0;
     let mut elastic = 0.0;
     for i in 0..n {
         let m = p.mass()[i];
-        let v = p.velocity(i) - 0.5 * dt * p.force()[i] / m;
-        let w = p.bodies()[i].angular_velocity - 0.5 * dt * p.torque()[i] / p.inertia(i);
+        let v = p.velocity(i) - 0.5 * dt * force[i] / m;
+        let w = p.bodies()[i].angular_velocity - 0.5 * dt * torque[i] / p.inertia(i);
         energy += 0.5 * m * v.length_squared() + 0.5 * p.inertia(i) * w * w;
         energy += m * G * at[i].y;
         let floor_overlap = p.radius(i) - at[i].y;

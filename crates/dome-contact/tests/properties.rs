@@ -99,9 +99,9 @@ proptest! {
         };
         for _ in 0..300 {
             e.step().unwrap();
-            let p = e.particles();
-            let total: DVec2 = p.force().iter().copied().sum();
-            let magnitude: f64 = p.force().iter().map(|f| f.length()).sum();
+            let (force, _) = e.forces().unwrap();
+            let total: DVec2 = force.iter().copied().sum();
+            let magnitude: f64 = force.iter().map(|f| f.length()).sum();
             prop_assert!(total.length() <= 1e-12 * magnitude.max(1.0), "net force {total} of {magnitude}");
         }
         let p = e.particles();
