@@ -15,7 +15,7 @@ use crate::particles::Body;
 use crate::wall::Segment;
 
 /// Candidate pairs and wall contacts, sorted, with CSR indices for the
-/// deterministic per-particle gather.
+/// deterministic per-particle sums.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct NeighbourList {
     /// Candidate pairs as `(i << 32) | j`, `i < j`, sorted.

@@ -186,7 +186,8 @@ pub struct ContactHistory {
     pub(crate) loaded: bool,
 }
 
-/// The force on the first body of a contact, stored per contact for the gather.
+/// The force on the first body of a contact, stored per contact for the
+/// per-particle sums.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub(crate) struct PairForce {
     /// Force on the first body (N).
@@ -220,7 +221,7 @@ pub struct EngineStats {
     pub pair_seconds: f64,
     /// Extra force hooks.
     pub hook_seconds: f64,
-    /// The per-particle pass: summing the forces, local damping, kick and drift.
+    /// The per-particle pass: wall contacts, force sums, local damping, kick and drift.
     pub integrate_seconds: f64,
 }
 
