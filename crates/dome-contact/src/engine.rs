@@ -740,7 +740,7 @@ impl Engine {
             self.rebuild_neighbours();
             info.rebuilt = true;
         }
-        // 2. forces at x(t), with the velocities of t − Δt/2: contacts, walls, hooks.
+        // 2. pair forces at x(t), with the velocities of t − Δt/2; then hooks.
         self.compute_contact_forces(dt, &mut info);
         let limits = self.config.blow_up;
         if info.max_overlap_ratio > limits.max_overlap_ratio || info.max_overlap_ratio.is_nan() {
@@ -762,7 +762,7 @@ impl Engine {
             hook.add_forces(&view, &mut self.extra_force, &mut self.extra_torque);
         }
         self.stats.hook_seconds += clock.elapsed().as_secs_f64();
-        // 3. per particle: sum the forces, damp, kick to t + Δt/2, drift to t + Δt.
+        // 3. per particle: walls, sums, damping, kick to t + Δt/2, drift to t + Δt.
         let clock = std::time::Instant::now();
         // The first kick is a half kick: the velocities a scene starts from
         // are those of t = 0, not of −Δt/2 (as in velocity Verlet).
@@ -824,6 +824,15 @@ impl Engine {
     /// gravity, loads and damping; no force hook). For outputs, not for the
     /// loop: it costs a step and a copy.
     pub fn synchronized_velocities(&self) -> Result<Vec<(DVec2, f64)>, StepError> {
+        if self.steps == 0 {
+            // Before the first step the velocities are those of t = 0.
+            return Ok(self
+                .particles
+                .body
+                .iter()
+                .map(|b| (b.velocity, b.angular_velocity))
+                .collect());
+        }
         let mut ahead = self.clone();
         ahead.step()?;
         Ok(self

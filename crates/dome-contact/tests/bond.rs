@@ -123,3 +123,52 @@ fn unbondable_law_makes_no_bonds() {
         .unwrap();
     assert_eq!(e.bond_touching_pairs(0.1).unwrap(), 0);
 }
+
+#[test]
+fn a_bond_holds_across_a_gap_wider_than_the_skin() {
+    // A strong bond stretched past the neighbour-list skin must stay in the
+    // list (the broad phase alone would drop the pair).
+    let law = ContactLaw {
+        normal_stiffness: 1.0e6,
+        shear_stiffness: 1.0e6,
+        friction: 0.0,
+        bond: Some(ContactBondStrength {
+            tensile: 1.0e9,
+            shear: 1.0e9,
+        }),
+        ..ContactLaw::default()
+    };
+    let config = EngineConfig {
+        gravity: DVec2::ZERO,
+        local_damping: 0.0,
+        skin: 0.2,
+        time_step: TimeStep::Fraction(0.1),
+        ..EngineConfig::default()
+    };
+    let mut e = Engine::new(config, ContactModel::uniform(law).unwrap()).unwrap();
+    e.add_particle(
+        ParticleSpec::new(DVec2::new(-1.0, 0.0), 1.0, 2500.0).with_fixity(Fixity::FIXED),
+    )
+    .unwrap();
+    let v = 0.5;
+    e.add_particle(
+        ParticleSpec::new(DVec2::new(1.0, 0.0), 1.0, 2500.0)
+            .with_fixity(Fixity::FIXED)
+            .with_velocity(DVec2::new(v, 0.0)),
+    )
+    .unwrap();
+    assert_eq!(e.bond_touching_pairs(0.0).unwrap(), 1);
+    let dt = e.resolve_time_step().unwrap();
+    // Pull until the gap is five skins wide.
+    let steps = (1.2 / (v * dt)).ceil() as u64;
+    e.run(steps).unwrap();
+    let gap = (e.particles().position(1) - e.particles().position(0)).length() - 2.0 - v * dt;
+    assert!(gap > 5.0 * 0.2, "gap {gap}");
+    assert!(e.stats().neighbour_builds > 1, "the list was never rebuilt");
+    assert_eq!(e.bond_count(), 1);
+    let pull = e.forces().unwrap().0[1].x;
+    assert!(
+        (pull + 1.0e6 * gap).abs() < 1e-6 * 1.0e6 * gap,
+        "force {pull}, gap {gap}"
+    );
+}

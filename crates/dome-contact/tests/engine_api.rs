@@ -339,6 +339,8 @@ fn free_fall_is_integrated_exactly_from_the_initial_state() {
     let v0 = DVec2::new(3.0, 12.0);
     e.add_particle(ParticleSpec::new(DVec2::new(0.0, 100.0), 1.0, 2500.0).with_velocity(v0))
         .unwrap();
+    // Before any step the synchronised velocity is the initial one.
+    assert_eq!(e.synchronized_velocities().unwrap()[0].0, v0);
     e.run(2000).unwrap();
     let t = e.time();
     let expected = DVec2::new(0.0, 100.0) + v0 * t + DVec2::new(0.0, -0.5 * g * t * t);
