@@ -122,6 +122,24 @@ pub fn apparent_yield_strength(
     Ok(BLAKE_K * height * height * density * g / radius_3d)
 }
 
+/// The inputs of Eqs. 20–21.
+fn check_growth(
+    tau0a: f64,
+    density: f64,
+    g: f64,
+    s: f64,
+    alpha: f64,
+    t: f64,
+) -> Result<(), MetricsError> {
+    positive("tau0a", tau0a)?;
+    positive("density", density)?;
+    positive("g", g)?;
+    positive("s", s)?;
+    positive("alpha", alpha)?;
+    check("t", t, t >= 0.0, "finite and >= 0 s")?;
+    Ok(())
+}
+
 /// Blake dome height (m) at time `t` (s) for `V = S t^α` (Eq. 20).
 pub fn blake_height(
     tau0a: f64,
@@ -132,12 +150,7 @@ pub fn blake_height(
     t: f64,
     c: BlakeCoefficients,
 ) -> Result<f64, MetricsError> {
-    positive("tau0a", tau0a)?;
-    positive("density", density)?;
-    positive("g", g)?;
-    positive("s", s)?;
-    positive("alpha", alpha)?;
-    check("t", t, t >= 0.0, "finite and >= 0 s")?;
+    check_growth(tau0a, density, g, s, alpha, t)?;
     Ok(c.height * (tau0a / (density * g)).powf(0.4) * s.powf(0.2) * t.powf(alpha / 5.0))
 }
 
@@ -167,12 +180,7 @@ pub fn blake_radius(
     t: f64,
     c: BlakeCoefficients,
 ) -> Result<f64, MetricsError> {
-    positive("tau0a", tau0a)?;
-    positive("density", density)?;
-    positive("g", g)?;
-    positive("s", s)?;
-    positive("alpha", alpha)?;
-    check("t", t, t >= 0.0, "finite and >= 0 s")?;
+    check_growth(tau0a, density, g, s, alpha, t)?;
     Ok(c.radius * s.powf(0.4) * (density * g / tau0a).powf(0.2) * t.powf(2.0 * alpha / 5.0))
 }
 
