@@ -40,14 +40,9 @@ pub fn run(args: &Args) -> Result<()> {
         engine.resolve_time_step()?;
         let n = engine.particles().len();
         let started = Instant::now();
-        let mut contacts = 0usize;
-        for s in 0..args.steps {
-            engine.step()?;
-            if s + 1 == args.steps {
-                contacts = engine.touching_contacts();
-            }
-        }
+        engine.run(args.steps)?;
         let wall = started.elapsed().as_secs_f64();
+        let contacts = engine.touching_contacts();
         if wall <= 0.0 {
             bail!("timed window too short");
         }

@@ -742,10 +742,6 @@ impl Engine {
         }
         // 2. pair forces at x(t), with the velocities of t − Δt/2; then hooks.
         self.compute_contact_forces(dt, &mut info);
-        let limits = self.config.blow_up;
-        if info.max_overlap_ratio > limits.max_overlap_ratio || info.max_overlap_ratio.is_nan() {
-            return Err(self.overlap_error().into());
-        }
         let clock = std::time::Instant::now();
         if H::ADDS_FORCES {
             let n = self.particles.len();
@@ -760,6 +756,10 @@ impl Engine {
                 time_step: dt,
             };
             hook.add_forces(&view, &mut self.extra_force, &mut self.extra_torque);
+        } else {
+            // No stale hook forces for `forces()` to report.
+            self.extra_force.clear();
+            self.extra_torque.clear();
         }
         self.stats.hook_seconds += clock.elapsed().as_secs_f64();
         // 3. per particle: walls, sums, damping, kick to t + Δt/2, drift to t + Δt.
@@ -778,6 +778,7 @@ impl Engine {
         if !finite {
             return Err(self.non_finite_error().into());
         }
+        let limits = self.config.blow_up;
         if info.max_overlap_ratio > limits.max_overlap_ratio || info.max_overlap_ratio.is_nan() {
             return Err(self.overlap_error().into());
         }
@@ -944,15 +945,12 @@ impl Engine {
         }
     }
 
-    /// Contact forces of every candidate pair and particle–wall contact,
-    /// into their buffers (the per-particle sums come in the integration pass).
+    /// Contact forces of every candidate pair into the pair buffer (walls
+    /// and the per-particle sums come in the per-particle pass).
     fn compute_contact_forces(&mut self, dt: f64, info: &mut StepInfo) {
         let nm = self.model.materials();
         let laws = &self.laws[..];
-        let arm_cut = match self.config.contact_point {
-            ContactPoint::MidOverlap => 0.5,
-            ContactPoint::Surface => 0.0,
-        };
+        let arm_cut = self.arm_cut();
         let bodies = &self.particles.body[..];
         let mut clock = std::time::Instant::now();
         let mut lap = |slot: &mut f64| {
