@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 mod bench_lammps;
 mod bench_step;
 mod blake;
+mod rheometer;
 
 /// dome-sim tasks: benchmarks, scenes, figures and reports.
 #[derive(Parser)]
@@ -23,6 +24,8 @@ enum Command {
     BenchLammps(bench_lammps::Args),
     /// Blake's (1990) dome: H, R_3D and V from τ₀ₐ, S, α and time, or τ₀ₐ from H and R_3D.
     Blake(blake::Args),
+    /// Shear a bonded core sample over a sweep of shear rates and fit τ = τ₀ + η γ̇.
+    Rheometer(rheometer::Args),
 }
 
 fn main() -> Result<()> {
@@ -30,5 +33,6 @@ fn main() -> Result<()> {
         Command::BenchStep(args) => bench_step::run(&args),
         Command::BenchLammps(args) => bench_lammps::run(&args),
         Command::Blake(args) => blake::run(&args),
+        Command::Rheometer(args) => rheometer::run(&args),
     }
 }

@@ -235,6 +235,24 @@ pub trait ForceHook {
     /// Add forces (N) and torques (N m) for the state in `view`, into
     /// `force` and `torque` (zeroed by the engine, one entry per particle).
     fn add_forces(&mut self, view: &EngineView<'_>, force: &mut [DVec2], torque: &mut [f64]);
+
+    /// Add this hook's springs and dashpots to the critical-step estimate
+    /// ([`Engine::critical_time_step_with`]), per particle: to `omega2` its
+    /// part of Gershgorin's bound on the squared eigenfrequency (1/s²), to
+    /// `damping_rate` its dashpots over the mobile mass, `Σ c/m` (1/s). The
+    /// engine turns the rate into a damping ratio `rate/(2ω)` on the total
+    /// `ω`, so that a pure dashpot is limited to `Δt < 2m/c`.
+    fn add_stiffness(&self, view: &EngineView<'_>, omega2: &mut [f64], damping_rate: &mut [f64]) {
+        let _ = (view, omega2, damping_rate);
+    }
+
+    /// Add `Σ x_c ⊗ f_c` (N m) of the forces this hook applied at the last
+    /// evaluation, per particle (`x_c` the point of application relative to
+    /// the centre), for [`Engine::particle_stress_with`]. The engine divides
+    /// by the particle's volume.
+    fn add_stress(&self, stress: &mut [[[f64; 2]; 2]]) {
+        let _ = stress;
+    }
 }
 
 /// No extra forces.
@@ -248,6 +266,8 @@ impl ForceHook for () {
 pub struct EngineView<'a> {
     /// Particle state at the force evaluation.
     pub bodies: &'a [Body],
+    /// Masses (kg), per particle.
+    pub mass: &'a [f64],
     /// Candidate pairs `(i, j)` of the neighbour list, `i < j`, sorted, as `(i << 32) | j`.
     pub pair_keys: &'a [u64],
     /// Simulated time (s).
@@ -412,7 +432,7 @@ impl Engine {
             .check_material("particle.material", spec.material as usize)?;
         let i = self.particles.push(&spec, self.config.thickness);
         if let Some(dt) = self.dt {
-            let critical = self.lone_critical_step(i);
+            let critical = self.lone_critical_step(i, 0.0, 0.0);
             if !matches!(self.config.time_step, TimeStep::Unchecked(_))
                 && dt > self.config.max_step_fraction * critical
             {
@@ -517,6 +537,34 @@ impl Engine {
         removed
     }
 
+    /// Change how the time step is chosen; it is resolved again (and
+    /// checked) at the next step.
+    pub fn set_time_step(&mut self, time_step: TimeStep) -> Result<(), ContactError> {
+        let config = EngineConfig {
+            time_step,
+            ..self.config
+        };
+        config.validate()?;
+        self.config = config;
+        self.dt = None;
+        Ok(())
+    }
+
+    /// Give particle `i` another material (a phase change): its contacts
+    /// follow the new material's laws from the next step on.
+    pub fn set_material(&mut self, i: usize, material: u16) -> Result<(), ContactError> {
+        self.particles.check_index(i)?;
+        if material as usize >= self.model.materials() {
+            return Err(ContactError::UnknownMaterial {
+                field: "material",
+                index: material as usize,
+                count: self.model.materials(),
+            });
+        }
+        self.particles.body[i].material = material;
+        Ok(())
+    }
+
     /// Bond every pair (and particle–wall contact) that touches now, or is
     /// within `gap` (m), where the contact law allows a bond. Returns the
     /// number of bonds made.
@@ -563,6 +611,12 @@ impl Engine {
     /// `ζ` the largest normal damping ratio of its contacts. Exact for two
     /// equal disks and for a disk on a wall.
     pub fn critical_time_step(&mut self) -> f64 {
+        self.critical_time_step_with(&())
+    }
+
+    /// [`Engine::critical_time_step`] with the springs and dashpots of a
+    /// force hook added ([`ForceHook::add_stiffness`]).
+    pub fn critical_time_step_with<H: ForceHook>(&mut self, hook: &H) -> f64 {
         self.ensure_neighbours();
         let n = self.particles.len();
         let bodies = &self.particles.body;
@@ -602,34 +656,59 @@ impl Engine {
             zeta[i] = zeta[i].max(law.normal_damping_ratio(mass[i]));
             touched[i] = true;
         }
+        let mut hook_omega2 = vec![0.0f64; n];
+        let mut hook_rate = vec![0.0f64; n];
+        if H::ADDS_FORCES {
+            let view = EngineView {
+                bodies,
+                mass,
+                pair_keys: &self.list.keys,
+                time: self.time,
+                time_step: self.dt.unwrap_or(0.0),
+            };
+            hook.add_stiffness(&view, &mut hook_omega2, &mut hook_rate);
+        }
         (0..n)
             .map(|i| {
                 if touched[i] {
-                    step_limit(omega2[i], zeta[i])
+                    let w2 = omega2[i] + hook_omega2[i];
+                    step_limit(w2, zeta[i].max(hook_rate[i] / (2.0 * w2.sqrt())))
                 } else {
-                    self.lone_critical_step(i)
+                    self.lone_critical_step(i, hook_omega2[i], hook_rate[i])
                 }
             })
             .fold(f64::INFINITY, f64::min)
     }
 
     /// Critical step of particle `i` as if it touched one twin of itself
-    /// with the stiffest law its material has.
-    fn lone_critical_step(&self, i: usize) -> f64 {
+    /// with the stiffest law its material has, besides the hook's springs
+    /// (`omega2`, 1/s²) and dashpots (`rate`, Σ c/m in 1/s).
+    fn lone_critical_step(&self, i: usize, omega2: f64, rate: f64) -> f64 {
         let m = self.particles.mass[i];
         let mat = self.particles.body[i].material as usize;
         (0..self.model.materials())
             .map(|o| {
                 let law = self.model.law(mat, o);
                 let k = law.normal_stiffness.max(3.0 * law.shear_stiffness);
-                step_limit(2.0 * k / m, law.normal_damping_ratio(0.5 * m))
+                let w2 = 2.0 * k / m + omega2;
+                step_limit(
+                    w2,
+                    law.normal_damping_ratio(0.5 * m)
+                        .max(rate / (2.0 * w2.sqrt())),
+                )
             })
             .fold(f64::INFINITY, f64::min)
     }
 
     /// Resolve and check the time step from the configuration; returns it (s).
     pub fn resolve_time_step(&mut self) -> Result<f64, ContactError> {
-        let critical = self.critical_time_step();
+        self.resolve_time_step_with(&())
+    }
+
+    /// [`Engine::resolve_time_step`] counting a force hook's springs and
+    /// dashpots in the critical step.
+    pub fn resolve_time_step_with<H: ForceHook>(&mut self, hook: &H) -> Result<f64, ContactError> {
+        let critical = self.critical_time_step_with(hook);
         let dt = match self.config.time_step {
             TimeStep::Fraction(f) => {
                 if f > self.config.max_step_fraction {
@@ -732,7 +811,7 @@ impl Engine {
     pub fn step_with<H: ForceHook>(&mut self, hook: &mut H) -> Result<StepInfo, StepError> {
         let dt = match self.dt {
             Some(dt) => dt,
-            None => self.resolve_time_step()?,
+            None => self.resolve_time_step_with(hook)?,
         };
         let mut info = StepInfo::default();
         // 1. neighbours, if the last drift or a change of particles asks for it.
@@ -751,6 +830,7 @@ impl Engine {
             self.extra_torque.resize(n, 0.0);
             let view = EngineView {
                 bodies: &self.particles.body,
+                mass: &self.particles.mass,
                 pair_keys: &self.list.keys,
                 time: self.time,
                 time_step: dt,
@@ -781,6 +861,11 @@ impl Engine {
         let limits = self.config.blow_up;
         if info.max_overlap_ratio > limits.max_overlap_ratio || info.max_overlap_ratio.is_nan() {
             return Err(self.overlap_error().into());
+        }
+        // A disk that moves more than the overlap bound in one step jumps
+        // over the contacts it should resolve: the step no longer follows it.
+        if pass.leap_ratio > limits.max_overlap_ratio {
+            return Err(self.leap_error(dt).into());
         }
         let half_skin = 0.5 * self.config.skin;
         if drift_max > half_skin * half_skin {
@@ -908,6 +993,21 @@ impl Engine {
             particle: 0,
             quantity: BlowUpQuantity::KineticEnergy,
             value: f64::NAN,
+            time: self.time,
+            step: self.steps,
+        }
+    }
+
+    fn leap_error(&self, dt: f64) -> BlowUp {
+        let p = &self.particles;
+        let ratio = |b: &Body| dt * b.velocity.length() / b.radius;
+        let worst = (0..p.len())
+            .max_by(|&a, &b| ratio(&p.body[a]).total_cmp(&ratio(&p.body[b])))
+            .unwrap_or(0);
+        BlowUp {
+            particle: p.id.get(worst).copied().unwrap_or(0),
+            quantity: BlowUpQuantity::Velocity,
+            value: p.body.get(worst).map_or(f64::NAN, |b| b.velocity.length()),
             time: self.time,
             step: self.steps,
         }
@@ -1041,6 +1141,7 @@ impl Engine {
                 let (s, e) = (start as usize, start as usize + b.len());
                 let w_base = list.wall_start[s] as usize;
                 let mut drift = 0.0f64;
+                let (mut leap, mut leap_r2) = (0.0f64, 1.0f64);
                 let mut finite = true;
                 let (mut worst, mut worst_r, mut broken) = (0.0f64, 1.0f64, 0usize);
                 // Zipped part-local slices: no bounds checks in the loop.
@@ -1100,12 +1201,20 @@ impl Engine {
                     if moved > drift {
                         drift = moved;
                     }
+                    // This step's move over the radius, squared (as a
+                    // fraction kept undivided, like the overlaps).
+                    let step2 = dt * dt * body.velocity.length_squared();
+                    let r2 = body.radius * body.radius;
+                    if step2 * leap_r2 > leap * r2 {
+                        (leap, leap_r2) = (step2, r2);
+                    }
                     // A non-finite force or velocity reaches the position in
                     // this very drift; x + y is finite only if both are.
                     finite &= (body.position.x + body.position.y).is_finite();
                 }
                 PassResult {
                     drift,
+                    leap_ratio: (leap / leap_r2).sqrt(),
                     finite,
                     wall_overlap_ratio: worst / worst_r,
                     wall_bonds_broken: broken,
@@ -1168,6 +1277,12 @@ impl Engine {
     /// for; `None` before the first step or after particles were added or
     /// removed.
     pub fn particle_stress(&self) -> Option<Vec<[[f64; 2]; 2]>> {
+        self.particle_stress_with(&())
+    }
+
+    /// [`Engine::particle_stress`] with the forces of a hook (bonds) added
+    /// ([`ForceHook::add_stress`]).
+    pub fn particle_stress_with<H: ForceHook>(&self, hook: &H) -> Option<Vec<[[f64; 2]; 2]>> {
         if !self.forces_valid {
             return None;
         }
@@ -1206,6 +1321,9 @@ impl Engine {
             if let Some(c) = self.segments[seg].closest_point(at[i]) {
                 add(&mut s[i], radius(i) * (c - at[i]).normalize_or_zero(), f);
             }
+        }
+        if H::ADDS_FORCES {
+            hook.add_stress(&mut s);
         }
         for (i, si) in s.iter_mut().enumerate() {
             let v = std::f64::consts::PI * radius(i) * radius(i) * self.config.thickness;
@@ -1321,6 +1439,8 @@ fn run_parts<P: Send, R: Send + Copy + Sync>(
 struct PassResult {
     /// Largest squared displacement since the last neighbour build (m²).
     drift: f64,
+    /// Largest displacement of this step over the particle's radius.
+    leap_ratio: f64,
     /// Every position is finite.
     finite: bool,
     /// Largest wall overlap over the radius.
@@ -1333,6 +1453,7 @@ impl Default for PassResult {
     fn default() -> Self {
         Self {
             drift: 0.0,
+            leap_ratio: 0.0,
             finite: true,
             wall_overlap_ratio: 0.0,
             wall_bonds_broken: 0,
@@ -1344,6 +1465,7 @@ impl PassResult {
     fn merge(self, o: Self) -> Self {
         Self {
             drift: self.drift.max(o.drift),
+            leap_ratio: self.leap_ratio.max(o.leap_ratio),
             finite: self.finite & o.finite,
             wall_overlap_ratio: self.wall_overlap_ratio.max(o.wall_overlap_ratio),
             wall_bonds_broken: self.wall_bonds_broken + o.wall_bonds_broken,

@@ -66,7 +66,9 @@ pub enum ContactError {
 pub enum BlowUpQuantity {
     /// A position became NaN or infinite.
     Position,
-    /// A velocity or angular velocity became NaN or infinite.
+    /// A velocity or angular velocity became NaN or infinite, or a disk
+    /// moved more than the overlap bound (a fraction of its radius) in one
+    /// step (the value is then its speed, m/s).
     Velocity,
     /// Two bodies overlap by more than the allowed fraction of the smaller radius.
     Overlap,

@@ -93,7 +93,9 @@ fn steps_above_critical_end_with_the_blow_up_error() {
                 assert!(
                     matches!(
                         b.quantity,
-                        BlowUpQuantity::Overlap | BlowUpQuantity::KineticEnergy
+                        BlowUpQuantity::Overlap
+                            | BlowUpQuantity::KineticEnergy
+                            | BlowUpQuantity::Velocity
                     ),
                     "{b}"
                 );

@@ -1,0 +1,236 @@
+//! Where bonds make the explicit scheme unstable: the paper's Eq. 5
+//! stiffness `k̄s = η/(Δt L₀)` and the rate mode's dashpot against the step,
+//! on two free disks sliding past each other on a yielded bond. Both sides
+//! of each boundary: below it the slide reaches the analytic Bingham speed;
+//! above it the step is refused up front, and run anyway it blows up.
+#![allow(clippy::unwrap_used)]
+
+use dome_bond::{BondError, BondLaw, BondSet, Reforming, Rheology};
+use dome_contact::glam::DVec2;
+use dome_contact::{
+    ContactError, ContactLaw, ContactModel, Engine, EngineConfig, ParticleSpec, StepError, TimeStep,
+};
+
+const R: f64 = 1.0;
+const DENSITY: f64 = 2500.0;
+const TAU: f64 = 1e5;
+const L0: f64 = 4.0;
+const ETA: f64 = 1e8;
+
+fn mass() -> f64 {
+    DENSITY * std::f64::consts::PI * R * R
+}
+
+/// Two free unit disks joined by a bond, pulled past each other by
+/// opposite tangential forces `±F` and torques that cancel their couple,
+/// so that they slide without turning: the bond carries `F` at the speed
+/// `2v` with `F = τ_max A + c 2v`.
+fn sliding_pair(law: BondLaw, time_step: TimeStep, force: f64) -> (Engine, BondSet) {
+    let config = EngineConfig {
+        gravity: DVec2::ZERO,
+        local_damping: 0.0,
+        time_step,
+        ..EngineConfig::default()
+    };
+    // A soft contact law: the bond, not the contact, sets the step.
+    let contact = ContactLaw {
+        normal_stiffness: 1.0,
+        shear_stiffness: 1.0,
+        ..ContactLaw::default()
+    };
+    let mut engine = Engine::new(config, ContactModel::uniform(contact).unwrap()).unwrap();
+    for (x, sign) in [(0.0, -1.0), (2.0 * R, 1.0)] {
+        let i = engine
+            .add_particle(ParticleSpec::new(DVec2::new(x, 0.0), R, DENSITY))
+            .unwrap();
+        engine
+            .particles_mut()
+            .set_external_force(i, DVec2::new(0.0, sign * force))
+            .unwrap();
+        engine
+            .particles_mut()
+            .set_external_torque(i, -R * force)
+            .unwrap();
+    }
+    let mut bonds = BondSet::new(law, 1.0, 0, Reforming::NEVER).unwrap();
+    bonds.bond_neighbours(&mut engine, 0.0).unwrap();
+    (engine, bonds)
+}
+
+fn law(rheology: Rheology, shear_stiffness: f64) -> BondLaw {
+    BondLaw {
+        radius_multiplier: 1.0,
+        normal_stiffness: shear_stiffness,
+        shear_stiffness,
+        tensile_strength: 10.0 * TAU,
+        shear_strength: TAU,
+        rheology,
+        viscous_length: L0,
+        reach_ratio: 0.1,
+    }
+}
+
+/// Run `steps`; the slip speed of the bond point at the end (m/s). The
+/// spins are free (a steady slide needs no torque), so the slip is shared
+/// between the centres and the spins as the transient left it.
+fn slide(engine: &mut Engine, bonds: &mut BondSet, steps: u64) -> Result<f64, StepError> {
+    for _ in 0..steps {
+        engine.step_with(bonds)?;
+    }
+    let b = engine.particles().bodies();
+    let t = (b[1].position - b[0].position).normalize().perp();
+    Ok(-((b[0].velocity - b[1].velocity).dot(t)
+        + (b[0].angular_velocity + b[1].angular_velocity) * R))
+}
+
+/// Run past the boundary: the slip oscillation doubles (or more) each step
+/// and the engine stops the run with a blow-up before it writes anything.
+fn past_the_boundary(engine: &mut Engine, bonds: &mut BondSet) {
+    let result = slide(engine, bonds, 3000);
+    assert!(
+        matches!(result, Err(StepError::BlowUp(_))),
+        "{result:?}, bonds {:?}",
+        bonds.stats()
+    );
+}
+
+#[test]
+fn rate_mode_dashpot_against_the_step() {
+    let area = 2.0 * R;
+    let c = ETA * area / L0;
+    // Two equal disks: the dashpot on the bond point (mobility 6/m) is
+    // stable for Δt < m/(3c), i.e. η Δt < m L₀ / (3A).
+    let boundary = mass() / (3.0 * c);
+    let rate = Rheology::Rate { viscosity: ETA };
+    let force = 1.2 * TAU * area;
+    let stiffness = TAU / (1e-4 * R); // elastic slip to the yield: 0.1 mm
+    let (engine, bonds) = sliding_pair(law(rate, stiffness), TimeStep::Unchecked(boundary), force);
+    let (critical, dashpot_limited) = bonds.pair_critical_step(
+        &engine.particles().bodies()[0],
+        &engine.particles().bodies()[1],
+    );
+    assert!(dashpot_limited);
+    assert!(
+        (critical / boundary - 1.0).abs() < 0.01,
+        "estimate {critical} vs {boundary}"
+    );
+
+    // Below: steady Bingham slide, V = (F − τ_max A)/c.
+    let (mut engine, mut bonds) = sliding_pair(
+        law(rate, stiffness),
+        TimeStep::Unchecked(0.9 * boundary),
+        force,
+    );
+    bonds
+        .check_time_step(engine.particles().bodies(), 0.9 * boundary)
+        .unwrap();
+    let speed = slide(&mut engine, &mut bonds, 3000).unwrap();
+    let expected = (force - TAU * area) / c;
+    assert!(
+        (speed / expected - 1.0).abs() < 0.01,
+        "{speed} vs {expected}"
+    );
+
+    // Above: refused up front, by the bond check and by the engine.
+    let (engine, bonds) = sliding_pair(
+        law(rate, stiffness),
+        TimeStep::Unchecked(1.1 * boundary),
+        force,
+    );
+    match bonds.check_time_step(engine.particles().bodies(), 1.1 * boundary) {
+        Err(BondError::ViscousBond {
+            viscosity,
+            time_step,
+            critical,
+            max_product,
+        }) => {
+            assert_eq!(viscosity, ETA);
+            assert_eq!(time_step, 1.1 * boundary);
+            assert!(critical < time_step);
+            assert!((max_product / (mass() * L0 / (3.0 * area)) - 1.0).abs() < 0.01);
+        }
+        other => panic!("expected ViscousBond, got {other:?}"),
+    }
+    let (mut engine, mut bonds) =
+        sliding_pair(law(rate, stiffness), TimeStep::Fixed(1.1 * boundary), force);
+    assert!(matches!(
+        engine.step_with(&mut bonds),
+        Err(StepError::Invalid(ContactError::UnstableTimeStep { .. }))
+    ));
+    // Run anyway, well past it: the blow-up is caught, not written out.
+    let (mut engine, mut bonds) = sliding_pair(
+        law(rate, stiffness),
+        TimeStep::Unchecked(3.0 * boundary),
+        force,
+    );
+    past_the_boundary(&mut engine, &mut bonds);
+}
+
+#[test]
+fn paper_mode_eq5_stiffness_against_the_step() {
+    let area = 2.0 * R;
+    // Yielded, Eq. 4 adds k̄s A Δt V per step: a dashpot c = k̄s A Δt, stable
+    // for Δt² < m/(3 k̄s A); with k̄s = η/(Δt L₀): η Δt < m L₀ / (3A).
+    let product = mass() * L0 / (3.0 * area);
+    let force = 1.2 * TAU * area;
+    let at = |fraction: f64| {
+        let dt = 1e-3;
+        let eta = fraction * product / dt;
+        (law(Rheology::Paper, eta / (dt * L0)), dt)
+    };
+    // Below: steady slide at V = (F − τ_max A)/(k̄s A Δt).
+    let (l, dt) = at(0.9);
+    let (mut engine, mut bonds) = sliding_pair(l, TimeStep::Unchecked(dt), force);
+    bonds
+        .check_time_step(engine.particles().bodies(), dt)
+        .unwrap();
+    let speed = slide(&mut engine, &mut bonds, 3000).unwrap();
+    let expected = (force - TAU * area) / (l.shear_stiffness * area * dt);
+    assert!(
+        (speed / expected - 1.0).abs() < 0.01,
+        "{speed} vs {expected}"
+    );
+
+    // Above: refused, naming the stiffness and the η Δt bound.
+    let (l, dt) = at(1.1);
+    let (engine, bonds) = sliding_pair(l, TimeStep::Unchecked(dt), force);
+    match bonds.check_time_step(engine.particles().bodies(), dt) {
+        Err(BondError::StiffBond {
+            shear_stiffness,
+            viscosity,
+            max_product,
+            ..
+        }) => {
+            assert_eq!(shear_stiffness, l.shear_stiffness);
+            assert!((viscosity * dt / (1.1 * product) - 1.0).abs() < 1e-9);
+            assert!(
+                (max_product / product - 1.0).abs() < 0.01,
+                "{max_product} vs {product}"
+            );
+        }
+        other => panic!("expected StiffBond, got {other:?}"),
+    }
+    let (mut engine, mut bonds) = sliding_pair(l, TimeStep::Fixed(dt), force);
+    assert!(matches!(
+        engine.step_with(&mut bonds),
+        Err(StepError::Invalid(ContactError::UnstableTimeStep { .. }))
+    ));
+    // Well past it (also past the elastic spring's bound, √2 higher): blow-up.
+    let (l, dt) = at(3.0);
+    let (mut engine, mut bonds) = sliding_pair(l, TimeStep::Unchecked(dt), force);
+    past_the_boundary(&mut engine, &mut bonds);
+}
+
+#[test]
+fn a_fractional_step_counts_the_bonds() {
+    let rate = Rheology::Rate { viscosity: ETA };
+    let (mut engine, mut bonds) =
+        sliding_pair(law(rate, TAU / (1e-4 * R)), TimeStep::Fraction(0.9), 0.0);
+    engine.step_with(&mut bonds).unwrap();
+    let dt = engine.time_step().unwrap();
+    bonds
+        .check_time_step(engine.particles().bodies(), dt)
+        .unwrap();
+    let boundary = mass() / (3.0 * ETA * 2.0 * R / L0);
+    assert!(dt <= 0.9 * boundary * 1.0001, "{dt} vs {boundary}");
+}

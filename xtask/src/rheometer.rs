@@ -1,0 +1,319 @@
+//! `cargo xtask rheometer`: shear a bonded core sample over a sweep of
+//! shear rates, fit the Bingham law and chart it against Eq. 14.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use dome_sim::bond::rheometer::{
+    fit_bingham, rates_for_bingham_numbers, BinghamFit, ShearCell, ShearPoint,
+};
+use dome_sim::bond::{BondLaw, Reforming};
+use dome_sim::contact::TimeStep;
+use plotters::prelude::*;
+use rayon::prelude::*;
+
+/// Which viscosity formulation to run.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    /// The paper's Eq. 5: k̄s = η/(Δt L₀); η moves with the step.
+    Pfc,
+    /// A viscous element on the yielded bond: η independent of the step.
+    Rate,
+    /// Both, on one chart.
+    Both,
+}
+
+/// Arguments of `cargo xtask rheometer`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Viscosity formulation.
+    #[arg(long, value_enum, default_value_t = Mode::Rate)]
+    mode: Mode,
+    /// Prescribed yield stress τ₀ (Pa).
+    #[arg(long, default_value_t = 4e5)]
+    tau0: f64,
+    /// Prescribed plastic viscosity η (Pa s).
+    #[arg(long, default_value_t = 1e9)]
+    eta: f64,
+    /// Shear rates in the sweep (evenly spaced in log).
+    #[arg(long, default_value_t = 5)]
+    points: usize,
+    /// Largest Bingham number τ₀/(η γ̇) of the sweep (the slowest rate).
+    #[arg(long, default_value_t = 10.0)]
+    b_max: f64,
+    /// Smallest Bingham number of the sweep (the fastest rate).
+    #[arg(long, default_value_t = 0.1)]
+    b_min: f64,
+    /// Rows of disks in the cell, walls included.
+    #[arg(long, default_value_t = 9)]
+    rows: usize,
+    /// Disks per row.
+    #[arg(long, default_value_t = 48)]
+    columns: usize,
+    /// Target inertial number (sets the density per rate).
+    #[arg(long, default_value_t = 5e-3)]
+    inertial_number: f64,
+    /// Shear strain run before measuring (the bonded network starts
+    /// stronger than its steady state).
+    #[arg(long, default_value_t = 3.0)]
+    settle_strain: f64,
+    /// Shear strain over which stress and rate are averaged.
+    #[arg(long, default_value_t = 1.0)]
+    strain: f64,
+    /// PFC local damping coefficient (0: none; it brakes motion in the
+    /// lab frame, which a shear flow is not at rest in).
+    #[arg(long, default_value_t = 0.0)]
+    local_damping: f64,
+    /// Normal stress held on the top wall (Pa); 0: walls at a fixed gap, ends free.
+    #[arg(long, default_value_t = 0.0)]
+    pressure: f64,
+    /// Reach of a core parcel over the radius: bonds let go past it, the
+    /// viscous element acts within it.
+    #[arg(long, default_value_t = 0.3)]
+    reach: f64,
+    /// Largest gap over the radius at which bonds form and re-form.
+    #[arg(long, default_value_t = 0.3)]
+    form_gap: f64,
+    /// Seed of the radius draw.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Directory for the chart and the table.
+    #[arg(long, default_value = "out/rheometer")]
+    out: PathBuf,
+}
+
+/// One series of the chart.
+struct Series {
+    label: String,
+    points: Vec<ShearPoint>,
+    fit: Option<BinghamFit>,
+}
+
+/// Run the sweep(s), print the fits, write the chart.
+pub fn run(args: &Args) -> Result<()> {
+    std::fs::create_dir_all(&args.out)?;
+    let rates = rates_for_bingham_numbers(args.tau0, args.eta, args.b_max, args.b_min, args.points);
+    let mut series = Vec::new();
+    let started = std::time::Instant::now();
+    if matches!(args.mode, Mode::Rate | Mode::Both) {
+        let mut law = dome_sim::bond::rheometer::rate_law(args.tau0, args.eta, 1.5);
+        law.reach_ratio = args.reach;
+        let cell = cell(args, law, None);
+        let points = sweep(&cell, &rates)?;
+        let fit = report("rate", &points);
+        series.push(Series {
+            label: "rate mode (b)".into(),
+            points,
+            fit,
+        });
+    }
+    if matches!(args.mode, Mode::Pfc | Mode::Both) {
+        // Eq. 5 at the step each point runs with; then the same k̄s and
+        // density at half that step.
+        let mut law = BondLaw::paper(args.tau0, args.eta, 1.0, 4.0 * 1.5)?;
+        law.reach_ratio = args.reach;
+        let cell_a = cell(args, law, Some(args.eta));
+        let points = sweep(&cell_a, &rates)?;
+        let fit = report("pfc", &points);
+        let halved: Vec<ShearPoint> = points
+            .par_iter()
+            .map(|p| {
+                let mut law = law;
+                law.shear_stiffness = p.shear_stiffness;
+                law.normal_stiffness = p.shear_stiffness;
+                let mut c = cell(args, law, None);
+                c.density = Some(p.density);
+                c.time_step = TimeStep::Fixed(0.5 * p.time_step);
+                c.shear(p.imposed_rate)
+            })
+            .collect::<Result<_, _>>()?;
+        let fit_half = report("pfc, dt/2", &halved);
+        if let (Some(a), Some(b)) = (fit, fit_half) {
+            println!(
+                "pfc: halving dt at fixed k_s moves eta_fit from {:.4e} to {:.4e} Pa s (ratio {:.3}; Eq. 5 says 0.5)",
+                a.viscosity,
+                b.viscosity,
+                b.viscosity / a.viscosity
+            );
+        }
+        series.push(Series {
+            label: "paper mode (a), Eq. 5".into(),
+            points,
+            fit,
+        });
+        series.push(Series {
+            label: "paper mode (a), same k_s, dt/2".into(),
+            points: halved,
+            fit: fit_half,
+        });
+    }
+    let chart = args.out.join("rheometer.svg");
+    draw(&chart, args, &series)?;
+    let json = args.out.join("rheometer.json");
+    let table: Vec<_> = series
+        .iter()
+        .map(|s| (&s.label, &s.points, s.fit))
+        .collect();
+    std::fs::write(&json, serde_json::to_string_pretty(&table)?)?;
+    println!(
+        "wrote {} and {} in {:.1} s",
+        chart.display(),
+        json.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn cell(args: &Args, bond: BondLaw, paper_viscosity: Option<f64>) -> ShearCell {
+    let mut cell = ShearCell::paper_core(bond);
+    cell.rows = args.rows;
+    cell.columns = args.columns;
+    cell.inertial_number = args.inertial_number;
+    cell.settle_strain = args.settle_strain;
+    cell.measure_strain = args.strain;
+    cell.paper_viscosity = paper_viscosity;
+    cell.local_damping = args.local_damping;
+    cell.seed = args.seed;
+    cell.confining_pressure = args.pressure;
+    cell.reforming = Reforming {
+        interval: 10,
+        max_gap_ratio: args.form_gap,
+    };
+    cell
+}
+
+fn sweep(cell: &ShearCell, rates: &[f64]) -> Result<Vec<ShearPoint>> {
+    rates
+        .par_iter()
+        .map(|&r| {
+            cell.shear(r)
+                .with_context(|| format!("shear rate {r:.3e} 1/s"))
+        })
+        .collect()
+}
+
+/// Print the points and the fit (on the measured shear rate); return the fit.
+fn report(label: &str, points: &[ShearPoint]) -> Option<BinghamFit> {
+    println!("{label}: imposed rate, measured rate (1/s), stress (Pa), eta_bond (Pa s), dt (s), steps, bonds start/end, yielded");
+    for p in points {
+        println!(
+            "  {:.3e}  {:.3e}  {:.4e}  {:.3e}  {:.3e}  {}  {}/{}  {:.2}",
+            p.imposed_rate,
+            p.shear_rate,
+            p.shear_stress,
+            p.plastic_viscosity,
+            p.time_step,
+            p.steps,
+            p.initial_bonds,
+            p.bond_history.last().copied().unwrap_or(0),
+            p.yielded_fraction
+        );
+        let v: Vec<String> = p
+            .profile
+            .iter()
+            .map(|(y, v)| format!("{y:.1}:{:.2}", v / (p.imposed_rate * 0.5)))
+            .collect();
+        println!("    profile y:v/(rate/2) {}", v.join(" "));
+    }
+    let fit = fit_bingham(
+        &points
+            .iter()
+            .map(|p| (p.imposed_rate, p.shear_stress))
+            .collect::<Vec<_>>(),
+    );
+    if let Some(f) = fit {
+        println!(
+            "tau0_fit: {:.4e} Pa, eta_fit: {:.4e} Pa s   ({label}; largest residual {:.1} %)",
+            f.yield_stress,
+            f.viscosity,
+            100.0 * f.max_relative_residual
+        );
+    }
+    fit
+}
+
+/// τ against γ̇ (log–log), the points of each series, Eq. 14 with the
+/// prescribed τ₀ and η as a line.
+fn draw(path: &std::path::Path, args: &Args, series: &[Series]) -> Result<()> {
+    let all: Vec<&ShearPoint> = series.iter().flat_map(|s| &s.points).collect();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for p in &all {
+        x0 = x0.min(p.shear_rate.max(1e-12));
+        x1 = x1.max(p.shear_rate);
+        y0 = y0.min(p.shear_stress.max(1.0));
+        y1 = y1.max(p.shear_stress);
+    }
+    let (x0, x1) = (x0 / 2.0, x1 * 2.0);
+    let (y0, y1) = (
+        (y0.min(args.tau0)) / 1.5,
+        (y1.max(args.tau0 + args.eta * x1)) * 1.2,
+    );
+    let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "Virtual rheometer: τ₀ = {:.3} MPa, η = {:.2e} Pa s",
+                args.tau0 / 1e6,
+                args.eta
+            ),
+            ("sans-serif", 22),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("shear rate γ̇ (1/s), from the velocity profile")
+        .y_desc("wall shear stress τ (Pa)")
+        .draw()?;
+    let line: Vec<(f64, f64)> = (0..=100)
+        .map(|k| {
+            let x = x0 * (x1 / x0).powf(k as f64 / 100.0);
+            (x, args.tau0 + args.eta * x)
+        })
+        .collect();
+    chart
+        .draw_series(LineSeries::new(line, BLACK.stroke_width(2)))?
+        .label("Eq. 14, τ = τ₀ + η γ̇ (prescribed)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    let colours = [RED, BLUE, GREEN, MAGENTA];
+    for (s, colour) in series.iter().zip(colours) {
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .map(|p| (p.shear_rate, p.shear_stress))
+            .collect();
+        chart
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 5, colour.filled())))?
+            .label(match s.fit {
+                Some(f) => format!(
+                    "{}: fit τ₀ = {:.3} MPa, η = {:.2e} Pa s",
+                    s.label,
+                    f.yield_stress / 1e6,
+                    f.viscosity
+                ),
+                None => s.label.clone(),
+            })
+            .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
+        if let Some(f) = s.fit {
+            let fitted: Vec<(f64, f64)> = (0..=100)
+                .map(|k| {
+                    let x = x0 * (x1 / x0).powf(k as f64 / 100.0);
+                    (x, f.yield_stress + f.viscosity * x)
+                })
+                .filter(|p| p.1 > 0.0)
+                .collect();
+            chart.draw_series(LineSeries::new(fitted, colour.stroke_width(1)))?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
