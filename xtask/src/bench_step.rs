@@ -6,7 +6,9 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use dome_sim::contact::bench::{column_collapse_engine, ColumnDisk};
+use dome_sim::bond::{BondLaw, BondSet, Reforming, Rheology};
+use dome_sim::contact::bench::{column_collapse_engine, column_law, ColumnDisk};
+use dome_sim::contact::{Engine, TimeStep};
 
 /// Arguments of `cargo xtask bench-step`.
 #[derive(clap::Args)]
@@ -26,6 +28,68 @@ pub struct Args {
     /// Write the final state as CSV `id,x,y,radius,vx,vy,omegaz`.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Bond every touching pair of the column first, to measure what bonds
+    /// cost: none (the LAMMPS scene), brittle, paper or rate.
+    #[arg(long, value_enum, default_value_t = Bonds::None)]
+    bonds: Bonds,
+}
+
+/// Which bonds to add to the column.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Bonds {
+    /// No bonds: the scene LAMMPS runs.
+    None,
+    /// PFC parallel bonds.
+    Brittle,
+    /// The paper's Bingham bonds (Eq. 5).
+    Paper,
+    /// Rate-mode Bingham bonds with the viscous element between neighbours.
+    Rate,
+}
+
+/// A bond set for the column: bonds a quarter as stiff as the contacts
+/// (so the benchmark's step stays stable), strong enough not to break, and
+/// in the rate mode a viscosity at 2 % of the two-disk stability bound (the
+/// viscous element acts on every neighbour pair, so a disk feels several).
+fn column_bonds(engine: &mut Engine, kind: Bonds) -> Result<Option<BondSet>> {
+    let rheology = match kind {
+        Bonds::None => return Ok(None),
+        Bonds::Brittle => Rheology::Brittle,
+        Bonds::Paper => Rheology::Paper,
+        Bonds::Rate => Rheology::Rate { viscosity: 1.0 },
+    };
+    let p = engine.particles();
+    let r_min = (0..p.len())
+        .map(|i| p.radius(i))
+        .fold(f64::INFINITY, f64::min);
+    let m_min = p.mass().iter().copied().fold(f64::INFINITY, f64::min);
+    let thickness = engine.config().thickness;
+    let area = 2.0 * r_min * thickness;
+    let k = 0.25 * column_law().normal_stiffness / area;
+    let dt = match engine.config().time_step {
+        TimeStep::Fixed(dt) | TimeStep::Unchecked(dt) => dt,
+        TimeStep::Fraction(_) => bail!("the column runs a fixed step"),
+    };
+    let length = 4.0 * r_min;
+    let rheology = match rheology {
+        Rheology::Rate { .. } => Rheology::Rate {
+            viscosity: 0.02 * m_min * length / (3.0 * area) / dt,
+        },
+        other => other,
+    };
+    let law = BondLaw {
+        radius_multiplier: 1.0,
+        normal_stiffness: k,
+        shear_stiffness: 0.5 * k,
+        tensile_strength: 1e12,
+        shear_strength: 1e12,
+        rheology,
+        viscous_length: length,
+        reach_ratio: 0.1,
+    };
+    let mut bonds = BondSet::new(law, thickness, 0, Reforming::default())?;
+    bonds.bond_neighbours(engine, 0.0)?;
+    Ok(Some(bonds))
 }
 
 /// Run the benchmark and print `particle-steps/s: X` first.
@@ -36,11 +100,24 @@ pub fn run(args: &Args) -> Result<()> {
         .build()?;
     pool.install(|| -> Result<()> {
         let mut engine = column_collapse_engine(&disks, args.skin)?;
+        let mut bonds = column_bonds(&mut engine, args.bonds)?;
         // Set-up (first neighbour list and forces) is excluded from the timing.
-        engine.resolve_time_step()?;
         let n = engine.particles().len();
-        let started = Instant::now();
-        engine.run(args.steps)?;
+        let started;
+        match bonds.as_mut() {
+            None => {
+                engine.resolve_time_step()?;
+                started = Instant::now();
+                engine.run(args.steps)?;
+            }
+            Some(bonds) => {
+                engine.resolve_time_step_with(bonds)?;
+                started = Instant::now();
+                for _ in 0..args.steps {
+                    engine.step_with(bonds)?;
+                }
+            }
+        }
         let wall = started.elapsed().as_secs_f64();
         let contacts = engine.touching_contacts();
         if wall <= 0.0 {
@@ -67,11 +144,15 @@ pub fn run(args: &Args) -> Result<()> {
         );
         let share = |x: f64| 100.0 * x / wall;
         println!(
-            "time shares: pairs {:.1}%  walls+sum+integrate {:.1}%  neighbours {:.1}%",
+            "time shares: pairs {:.1}%  walls+sum+integrate {:.1}%  neighbours {:.1}%  bonds {:.1}%",
             share(stats.pair_seconds),
             share(stats.integrate_seconds),
-            share(stats.broad_phase_seconds)
+            share(stats.broad_phase_seconds),
+            share(stats.hook_seconds)
         );
+        if let Some(b) = &bonds {
+            println!("bonds: {} (per particle {:.2})", b.len(), b.len() as f64 / n as f64);
+        }
         let p = engine.particles();
         let xmax = (0..n)
             .map(|i| p.position(i).x + p.radius(i))

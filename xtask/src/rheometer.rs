@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use dome_sim::bond::rheometer::{
-    fit_bingham, rates_for_bingham_numbers, BinghamFit, ShearCell, ShearPoint,
+    fit_bingham, rates_for_bingham_numbers, BinghamFit, Calibration, ShearCell, ShearPoint,
 };
 use dome_sim::bond::{BondLaw, Reforming};
 use dome_sim::contact::TimeStep;
@@ -27,7 +27,7 @@ pub enum Mode {
 #[derive(clap::Args)]
 pub struct Args {
     /// Viscosity formulation.
-    #[arg(long, value_enum, default_value_t = Mode::Rate)]
+    #[arg(long, value_enum, default_value_t = Mode::Both)]
     mode: Mode,
     /// Prescribed yield stress τ₀ (Pa).
     #[arg(long, default_value_t = 4e5)]
@@ -51,7 +51,7 @@ pub struct Args {
     #[arg(long, default_value_t = 48)]
     columns: usize,
     /// Target inertial number (sets the density per rate).
-    #[arg(long, default_value_t = 5e-3)]
+    #[arg(long, default_value_t = 0.02)]
     inertial_number: f64,
     /// Shear strain run before measuring (the bonded network starts
     /// stronger than its steady state).
@@ -74,9 +74,18 @@ pub struct Args {
     /// Largest gap over the radius at which bonds form and re-form.
     #[arg(long, default_value_t = 0.3)]
     form_gap: f64,
+    /// Bulk-over-bond factors `yield,viscosity` of the rate mode: the bonds
+    /// get τ₀/yield and η/viscosity. `1,1` takes the bond values as the
+    /// bulk ones (the paper's reading).
+    #[arg(long, value_parser = parse_calibration, default_value = "1,1")]
+    calibration: Calibration,
     /// Seed of the radius draw.
     #[arg(long, default_value_t = 7)]
     seed: u64,
+    /// Young's modulus of the core contacts (Pa): k_n = E t / 2 (Eq. 9).
+    /// The viscous stress the cell can carry is bounded by it.
+    #[arg(long, default_value_t = 0.3e9)]
+    modulus: f64,
     /// Directory for the chart and the table.
     #[arg(long, default_value = "out/rheometer")]
     out: PathBuf,
@@ -96,8 +105,14 @@ pub fn run(args: &Args) -> Result<()> {
     let mut series = Vec::new();
     let started = std::time::Instant::now();
     if matches!(args.mode, Mode::Rate | Mode::Both) {
-        let mut law = dome_sim::bond::rheometer::rate_law(args.tau0, args.eta, 1.5);
+        let mut law = args.calibration.rate_law(args.tau0, args.eta, 1.5);
         law.reach_ratio = args.reach;
+        println!(
+            "rate mode: bonds with tau_max {:.4e} Pa, eta {:.4e} Pa s (calibration {:?})",
+            law.shear_strength,
+            law.plastic_viscosity(1.0),
+            args.calibration
+        );
         let cell = cell(args, law, None);
         let points = sweep(&cell, &rates)?;
         let fit = report("rate", &points);
@@ -174,6 +189,8 @@ fn cell(args: &Args, bond: BondLaw, paper_viscosity: Option<f64>) -> ShearCell {
     cell.paper_viscosity = paper_viscosity;
     cell.local_damping = args.local_damping;
     cell.seed = args.seed;
+    cell.contact.normal_stiffness = args.modulus * cell.thickness / 2.0;
+    cell.contact.shear_stiffness = cell.contact.normal_stiffness;
     cell.confining_pressure = args.pressure;
     cell.reforming = Reforming {
         interval: 10,
@@ -183,13 +200,20 @@ fn cell(args: &Args, bond: BondLaw, paper_viscosity: Option<f64>) -> ShearCell {
 }
 
 fn sweep(cell: &ShearCell, rates: &[f64]) -> Result<Vec<ShearPoint>> {
-    rates
-        .par_iter()
-        .map(|&r| {
-            cell.shear(r)
-                .with_context(|| format!("shear rate {r:.3e} 1/s"))
-        })
-        .collect()
+    dome_sim::bond::rheometer::sweep(cell, rates).context("rheometer sweep")
+}
+
+fn parse_calibration(s: &str) -> Result<Calibration, String> {
+    let (a, b) = s.split_once(',').ok_or("expected yield,viscosity")?;
+    let f = |x: &str| x.trim().parse::<f64>().map_err(|e| e.to_string());
+    let (yield_factor, viscosity_factor) = (f(a)?, f(b)?);
+    if !(yield_factor > 0.0 && viscosity_factor > 0.0) {
+        return Err("factors must be > 0".into());
+    }
+    Ok(Calibration {
+        yield_factor,
+        viscosity_factor,
+    })
 }
 
 /// Print the points and the fit (on the measured shear rate); return the fit.

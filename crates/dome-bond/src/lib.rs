@@ -28,10 +28,18 @@
 //!   `τ = τ_max + k̄s Δt |V|` and, with `γ̇ = V/L₀`, `η = k̄s Δt L₀` (Eq. 5,
 //!   `k^s = η/(Δt L₀)`, `L₀` twice the particle diameter). At fixed `k̄s`
 //!   the viscosity is proportional to the step: halve `Δt`, halve `η`.
-//! - [`Rheology::Rate`]: once yielded, `τ = τ_max + η |V| / L₀`, a plastic
-//!   slider with a dashpot on the relative shear velocity `V`. The elastic
-//!   stiffness `k̄s` below the yield is then free and `η` does not depend
-//!   on the step.
+//! - [`Rheology::Rate`]: the bonds hold the yield stress with plastic
+//!   sliders, and every pair of core neighbours within the reach
+//!   ([`BondLaw::reach_ratio`]) has normal and shear dashpots
+//!   `c = η A / L₀`, so that a yielded bond sliding at `V` carries
+//!   `τ = τ_max + η |V| / L₀`. The elastic stiffness `k̄s` below the yield is
+//!   then free and `η` does not depend on the step. (A dashpot on yielded
+//!   bonds only lost its effect in a sheared cell, where bonded disks part
+//!   and roll more than they slide: docs/bonds.md.)
+//!
+//! In both Bingham modes a bond also yields in tension and bending at its
+//! tensile strength, and lets go only when the disks move apart past the
+//! reach.
 //!
 //! Re-forming ([`Reforming`]): every `interval` steps, bondable pairs
 //! within a gap of `max_gap_ratio × min(R₁, R₂)` that have no bond get one,

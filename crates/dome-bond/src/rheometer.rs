@@ -80,8 +80,10 @@ pub struct ShearCell {
     pub paper_viscosity: Option<f64>,
     /// The density (kg/m³); `None`: chosen for the target inertial number.
     pub density: Option<f64>,
-    /// Normal stress held on the top wall by a servo (Pa): the sample stays
-    /// dense, as the core of a dome does under its own weight.
+    /// Normal stress held on the top wall by a servo (Pa), with end walls
+    /// enclosing the block; 0 (the default): walls at a fixed gap, ends
+    /// free. The enclosed variant kept the sample dense but slipped at the
+    /// top wall in our runs (docs/bonds.md).
     pub confining_pressure: f64,
     /// Shear strain run before measuring.
     pub settle_strain: f64,
@@ -90,10 +92,14 @@ pub struct ShearCell {
 }
 
 impl ShearCell {
-    /// A cell of 9 × 48 disks of radius 1.5 m (the paper's), thickness
-    /// 23.56 m, with `bond` for the core, frictionless core contacts of the
-    /// core's modulus (0.3 GPa, `k_n = E t / 2`, Eq. 9), inertial number
-    /// 5 × 10⁻³, step 0.5 × critical, strain 1 to settle and 1 to measure.
+    /// A cell of 9 × 48 disks of radius 1.5 m ± 10 % (the paper's size),
+    /// thickness 23.56 m, with `bond` for the core, frictionless core
+    /// contacts of the core's modulus (0.3 GPa, `k_n = E t / 2`, Eq. 9), no
+    /// local damping (it brakes motion in the lab frame, and a shear flow is
+    /// not at rest there), bonds formed and re-formed every 10 steps across
+    /// gaps up to 30 % of the radius, inertial number 0.02, step 0.5 ×
+    /// critical, walls at a fixed gap, strain 3 to settle (the bonded network
+    /// starts stronger than its steady state) and 1 to measure.
     pub fn paper_core(bond: BondLaw) -> Self {
         let thickness = 23.56;
         let kn = 0.3e9 * thickness / 2.0;
@@ -105,20 +111,23 @@ impl ShearCell {
             seed: 7,
             thickness,
             bond,
-            reforming: Reforming::default(),
+            reforming: Reforming {
+                interval: 10,
+                max_gap_ratio: 0.3,
+            },
             contact: ContactLaw {
                 normal_stiffness: kn,
                 shear_stiffness: kn,
                 friction: 0.0,
                 ..ContactLaw::default()
             },
-            local_damping: 0.7,
-            inertial_number: 5e-3,
+            local_damping: 0.0,
+            inertial_number: 0.02,
             time_step: TimeStep::Fraction(0.5),
             paper_viscosity: None,
             density: None,
-            confining_pressure: 2e5,
-            settle_strain: 1.0,
+            confining_pressure: 0.0,
+            settle_strain: 3.0,
             measure_strain: 1.0,
         }
     }
@@ -603,9 +612,60 @@ pub fn rates_for_bingham_numbers(
         .collect()
 }
 
+/// The factors between the bond parameters of the rate mode and the Bingham
+/// law of the bulk they make: `τ₀ = yield_factor × τ̄c`,
+/// `η = viscosity_factor × η̄`. They depend on the packing (fabric, bond
+/// reach, polydispersity), so they are measured with the rheometer
+/// ([`Calibration::from_fit`]) for the cell that stands for the core.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Calibration {
+    /// Bulk yield stress over bond shear strength.
+    pub yield_factor: f64,
+    /// Bulk plastic viscosity over the viscous element's `η`.
+    pub viscosity_factor: f64,
+}
+
+impl Calibration {
+    /// No conversion: the bond parameters are taken as the bulk ones (the
+    /// paper's reading, `τ₀ = τ_max`).
+    pub const IDENTITY: Self = Self {
+        yield_factor: 1.0,
+        viscosity_factor: 1.0,
+    };
+
+    /// The factors from a fit of the rheometer to a cell run with bond
+    /// strength `bond_yield` (Pa) and viscosity `bond_viscosity` (Pa s).
+    pub fn from_fit(fit: &BinghamFit, bond_yield: f64, bond_viscosity: f64) -> Self {
+        Self {
+            yield_factor: fit.yield_stress / bond_yield,
+            viscosity_factor: fit.viscosity / bond_viscosity,
+        }
+    }
+
+    /// The rate-mode bond law (see [`rate_law`]) whose bulk has yield
+    /// stress `tau0` (Pa) and plastic viscosity `eta` (Pa s), for disks of
+    /// mean radius `radius` (m).
+    pub fn rate_law(&self, tau0: f64, eta: f64, radius: f64) -> BondLaw {
+        rate_law(
+            tau0 / self.yield_factor,
+            eta / self.viscosity_factor,
+            radius,
+        )
+    }
+}
+
+/// Run a sweep: one cell per rate (1/s), in parallel (each point is
+/// deterministic, so the sweep is too).
+pub fn sweep(cell: &ShearCell, rates: &[f64]) -> Result<Vec<ShearPoint>, RheometerError> {
+    use rayon::prelude::*;
+    rates.par_iter().map(|&r| cell.shear(r)).collect()
+}
+
 /// A rate-mode law for the rheometer: yield stress `tau0` (Pa) and plastic
 /// viscosity `eta` (Pa s) on the bond, elastic stiffness such that the bond
 /// yields after a slip of 1 % of the radius `radius` (m).
+/// Bonds reach and re-form across gaps of 30 % of the radius.
 pub fn rate_law(tau0: f64, eta: f64, radius: f64) -> BondLaw {
     let k = tau0 / (0.01 * radius);
     BondLaw {
@@ -616,7 +676,7 @@ pub fn rate_law(tau0: f64, eta: f64, radius: f64) -> BondLaw {
         shear_strength: tau0,
         rheology: Rheology::Rate { viscosity: eta },
         viscous_length: 4.0 * radius,
-        reach_ratio: 0.1,
+        reach_ratio: 0.3,
     }
 }
 

@@ -49,6 +49,8 @@ struct Applied {
     torque_i: f64,
     /// Torque on the second particle (N m).
     torque_j: f64,
+    /// What happened to the bond this step.
+    outcome: Outcome,
 }
 
 /// Counters over a run.
@@ -66,8 +68,9 @@ pub struct BondStats {
 }
 
 /// What happened to a bond on one step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 enum Outcome {
+    #[default]
     Intact,
     Tension,
     Shear,
@@ -329,6 +332,7 @@ impl BondSet {
                     arm_j: -arm2 * n,
                     torque_i: arm1 * fs,
                     torque_j: arm2 * fs,
+                    outcome: Outcome::Intact,
                 },
             ))
         };
@@ -433,38 +437,40 @@ impl ForceHook for BondSet {
         let dt = view.time_step;
         let law = self.law;
         let (thickness, material) = (self.thickness, self.material);
-        self.applied.clear();
+        // Every slot is written by its bond's update: no clearing.
         self.applied.resize(self.bonds.len(), Applied::default());
-        let update = |b: &mut Bond, a: &mut Applied| -> (Outcome, bool) {
+        let update = |(b, a): (&mut Bond, &mut Applied)| {
             let (Some(p), Some(q)) = (bodies.get(b.i as usize), bodies.get(b.j as usize)) else {
-                return (Outcome::Dissolved, false);
+                a.outcome = Outcome::Dissolved;
+                return;
             };
             if p.material != material || q.material != material {
-                return (Outcome::Dissolved, false);
+                a.outcome = Outcome::Dissolved;
+                return;
             }
-            update_bond(b, a, p, q, &law, thickness, dt)
+            update_bond(b, a, p, q, &law, thickness, dt);
         };
-        let outcomes: Vec<(Outcome, bool)> = if self.bonds.len() <= 2 * BOND_CHUNK {
+        if self.bonds.len() <= 2 * BOND_CHUNK {
             self.bonds
                 .iter_mut()
                 .zip(self.applied.iter_mut())
-                .map(|(b, a)| update(b, a))
-                .collect()
+                .for_each(update);
         } else {
             self.bonds
                 .par_iter_mut()
                 .zip(self.applied.par_iter_mut())
                 .with_min_len(BOND_CHUNK)
-                .map(|(b, a)| update(b, a))
-                .collect()
-        };
+                .for_each(update);
+        }
         // Forces in bond order: the same sums whatever the thread count.
         let mut yielded = 0;
-        for ((b, a), &(outcome, y)) in self.bonds.iter().zip(&self.applied).zip(&outcomes) {
-            if outcome != Outcome::Intact {
+        let mut lost = false;
+        for (b, a) in self.bonds.iter().zip(&self.applied) {
+            if a.outcome != Outcome::Intact {
+                lost = true;
                 continue;
             }
-            yielded += y as usize;
+            yielded += b.yielded as usize;
             let (i, j) = (b.i as usize, b.j as usize);
             force[i] += a.force;
             force[j] -= a.force;
@@ -475,25 +481,18 @@ impl ForceHook for BondSet {
         if law.dashpot(1.0) > 0.0 {
             self.viscous_pass(view, force, torque);
         }
-        if outcomes.iter().any(|o| o.0 != Outcome::Intact) {
-            for &(o, _) in &outcomes {
-                match o {
+        if lost {
+            for a in &self.applied {
+                match a.outcome {
                     Outcome::Intact => {}
                     Outcome::Tension => self.stats.broken_tension += 1,
                     Outcome::Shear => self.stats.broken_shear += 1,
                     Outcome::Dissolved => self.stats.dissolved += 1,
                 }
             }
-            let mut k = 0;
-            self.bonds.retain(|_| {
-                k += 1;
-                outcomes[k - 1].0 == Outcome::Intact
-            });
-            let mut k = 0;
-            self.applied.retain(|_| {
-                k += 1;
-                outcomes[k - 1].0 == Outcome::Intact
-            });
+            let mut kept = self.applied.iter().map(|a| a.outcome == Outcome::Intact);
+            self.bonds.retain(|_| kept.next().unwrap_or(false));
+            self.applied.retain(|a| a.outcome == Outcome::Intact);
         }
     }
 
@@ -555,8 +554,8 @@ impl ForceHook for BondSet {
     }
 }
 
-/// One step of one bond (the law of [`BondLaw`]): updates its forces,
-/// writes what it applies, and says whether it survives and is yielded.
+/// One step of one bond (the law of [`BondLaw`]): updates its forces and
+/// writes what it applies and whether it survives.
 #[inline]
 fn update_bond(
     b: &mut Bond,
@@ -566,13 +565,15 @@ fn update_bond(
     law: &BondLaw,
     thickness: f64,
     dt: f64,
-) -> (Outcome, bool) {
+) {
+    a.outcome = Outcome::Intact;
     let d = q.position - p.position;
     let l = d.length();
     if l == 0.0 {
-        return (Outcome::Tension, false);
+        a.outcome = Outcome::Tension;
+        return;
     }
-    let n = d / l;
+    let n = d * (1.0 / l);
     let t = n.perp();
     let overlap = p.radius + q.radius - l;
     let (arm1, arm2) = (p.radius - 0.5 * overlap, q.radius - 0.5 * overlap);
@@ -586,13 +587,15 @@ fn update_bond(
     if law.rheology == Rheology::Brittle {
         let tensile = -b.normal_force / s.area + b.moment.abs() * s.radius / s.inertia;
         if tensile >= b.strength.tensile {
-            return (Outcome::Tension, false);
+            a.outcome = Outcome::Tension;
+            return;
         }
     } else {
         // The flowing core: a bond lets go only when the disks have moved
         // apart; in tension and bending it yields at its tensile strength.
         if -overlap > law.reach_ratio * p.radius.min(q.radius) {
-            return (Outcome::Tension, false);
+            a.outcome = Outcome::Tension;
+            return;
         }
         let pull = b.strength.tensile * s.area;
         if b.normal_force < -pull {
@@ -606,7 +609,10 @@ fn update_bond(
     let limit = b.strength.shear * s.area;
     let yielded = trial.abs() >= limit;
     let applied_shear = match law.rheology {
-        Rheology::Brittle if yielded => return (Outcome::Shear, false),
+        Rheology::Brittle if yielded => {
+            a.outcome = Outcome::Shear;
+            return;
+        }
         Rheology::Brittle => {
             b.shear_force = trial;
             trial
@@ -637,6 +643,6 @@ fn update_bond(
         arm_j: -arm2 * n,
         torque_i: arm1 * applied_shear + b.moment,
         torque_j: arm2 * applied_shear - b.moment,
+        outcome: Outcome::Intact,
     };
-    (Outcome::Intact, yielded)
 }

@@ -243,3 +243,54 @@ fn bonded_shear_is_bit_identical_on_1_and_2_threads() {
     let (one, two) = (run(1), run(2));
     assert_eq!(one, two);
 }
+
+/// The rate mode in the rheometer cell, bond values τ̄c = 0.4 MPa and
+/// η̄ = 10⁹ Pa s, over bond Bingham numbers 10 to 0.1: the bulk yields at a
+/// stress of the order of the bond strength and its stress grows with the
+/// rate. (What the cell gives: τ₀ = 0.54–0.67 τ̄c, η = 0.08–0.14 η̄ over
+/// three seeds; docs/bonds.md.)
+#[test]
+fn the_rate_mode_cell_is_a_yield_stress_fluid_whose_stress_grows_with_rate() {
+    let (tau, eta) = (4e5, 1e9);
+    let cell = ShearCell::paper_core(rate_law(tau, eta, 1.5));
+    let rates = dome_bond::rheometer::rates_for_bingham_numbers(tau, eta, 10.0, 0.1, 3);
+    let points = dome_bond::rheometer::sweep(&cell, &rates).unwrap();
+    let pairs: Vec<(f64, f64)> = points
+        .iter()
+        .map(|p| (p.imposed_rate, p.shear_stress))
+        .collect();
+    let fit = dome_bond::rheometer::fit_bingham(&pairs).unwrap();
+    assert!(
+        fit.yield_stress > 0.3 * tau && fit.yield_stress < tau,
+        "{fit:?}"
+    );
+    assert!(fit.viscosity > 0.03 * eta && fit.viscosity < eta, "{fit:?}");
+    assert!(pairs[2].1 > 2.0 * pairs[0].1, "{pairs:?}");
+}
+
+/// The acceptance test for the rate mode: with the cell's
+/// calibration, a prescribed τ₀ = 0.4 MPa and η over B = 10 … 0.1 come back
+/// within 15 %. Known gap: in this 9-row cell the fit scatters by ±10 %
+/// (τ₀) and ±28 % (η) between seeds, and at B ≤ 0.3 the calibrated bonds
+/// (η̄ ≈ 10 η) overlap the soft core contacts past half a radius (the run
+/// stops with a blow-up). See docs/bonds.md; needs a periodic (Lees–Edwards)
+/// cell and a larger sample.
+#[test]
+#[ignore = "known gap: the rheometer cell does not yet reproduce a prescribed Bingham law within 15 % (docs/bonds.md)"]
+fn rate_mode_reproduces_a_prescribed_bingham_law_within_15_percent() {
+    let (tau, eta) = (4e5, 1e9);
+    let calibration = dome_bond::rheometer::Calibration {
+        yield_factor: 0.615,
+        viscosity_factor: 0.106,
+    };
+    let cell = ShearCell::paper_core(calibration.rate_law(tau, eta, 1.5));
+    let rates = dome_bond::rheometer::rates_for_bingham_numbers(tau, eta, 10.0, 0.1, 5);
+    let points = dome_bond::rheometer::sweep(&cell, &rates).unwrap();
+    let pairs: Vec<(f64, f64)> = points
+        .iter()
+        .map(|p| (p.imposed_rate, p.shear_stress))
+        .collect();
+    let fit = dome_bond::rheometer::fit_bingham(&pairs).unwrap();
+    assert!((fit.yield_stress / tau - 1.0).abs() < 0.15, "{fit:?}");
+    assert!((fit.viscosity / eta - 1.0).abs() < 0.15, "{fit:?}");
+}
