@@ -179,7 +179,10 @@ impl BondSet {
         self.injection_strength
     }
 
-    /// Set the strengths of particle `i`'s future bonds.
+    /// Set the strengths of particle `i`'s future bonds. The set meets new
+    /// engine particles at its next step (they take the injection
+    /// strength); a particle it has not met yet is refused, so set the
+    /// injection strength before adding particles that need another one.
     pub fn set_particle_strength(
         &mut self,
         i: usize,

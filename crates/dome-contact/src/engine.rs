@@ -551,7 +551,9 @@ impl Engine {
     }
 
     /// Give particle `i` another material (a phase change): its contacts
-    /// follow the new material's laws from the next step on.
+    /// follow the new material's laws from the next step on. Refused, and
+    /// nothing changed, if the new material's laws make the step in use
+    /// unstable for the particle (as [`Engine::add_particle`] checks).
     pub fn set_material(&mut self, i: usize, material: u16) -> Result<(), ContactError> {
         self.particles.check_index(i)?;
         if material as usize >= self.model.materials() {
@@ -561,7 +563,21 @@ impl Engine {
                 count: self.model.materials(),
             });
         }
-        self.particles.body[i].material = material;
+        let old = std::mem::replace(&mut self.particles.body[i].material, material);
+        if let Some(dt) = self.dt {
+            let critical = self.lone_critical_step(i, 0.0, 0.0);
+            if !matches!(self.config.time_step, TimeStep::Unchecked(_))
+                && dt > self.config.max_step_fraction * critical
+            {
+                self.particles.body[i].material = old;
+                return Err(ContactError::UnstableTimeStep {
+                    requested: dt,
+                    critical,
+                    fraction: dt / critical,
+                    max_fraction: self.config.max_step_fraction,
+                });
+            }
+        }
         Ok(())
     }
 
@@ -862,10 +878,12 @@ impl Engine {
         if info.max_overlap_ratio > limits.max_overlap_ratio || info.max_overlap_ratio.is_nan() {
             return Err(self.overlap_error().into());
         }
-        // A disk that moves more than the overlap bound in one step jumps
-        // over the contacts it should resolve: the step no longer follows it.
-        if pass.leap_ratio > limits.max_overlap_ratio {
-            return Err(self.leap_error(dt).into());
+        // A disk that moves more than the overlap bound (of the smallest
+        // radius) in one step jumps over the contacts it should resolve:
+        // the step no longer follows it. One speed per step, not a ratio per
+        // disk: the check costs the loop almost nothing.
+        if dt * pass.fastest > limits.max_overlap_ratio * self.particles.smallest_radius() {
+            return Err(self.leap_error().into());
         }
         let half_skin = 0.5 * self.config.skin;
         if drift_max > half_skin * half_skin {
@@ -998,11 +1016,11 @@ impl Engine {
         }
     }
 
-    fn leap_error(&self, dt: f64) -> BlowUp {
+    fn leap_error(&self) -> BlowUp {
         let p = &self.particles;
-        let ratio = |b: &Body| dt * b.velocity.length() / b.radius;
+        let speed = |i: usize| p.body[i].velocity.length_squared();
         let worst = (0..p.len())
-            .max_by(|&a, &b| ratio(&p.body[a]).total_cmp(&ratio(&p.body[b])))
+            .max_by(|&a, &b| speed(a).total_cmp(&speed(b)))
             .unwrap_or(0);
         BlowUp {
             particle: p.id.get(worst).copied().unwrap_or(0),
@@ -1141,7 +1159,7 @@ impl Engine {
                 let (s, e) = (start as usize, start as usize + b.len());
                 let w_base = list.wall_start[s] as usize;
                 let mut drift = 0.0f64;
-                let (mut leap, mut leap_r2) = (0.0f64, 1.0f64);
+                let mut fastest = 0.0f64;
                 let mut finite = true;
                 let (mut worst, mut worst_r, mut broken) = (0.0f64, 1.0f64, 0usize);
                 // Zipped part-local slices: no bounds checks in the loop.
@@ -1201,12 +1219,9 @@ impl Engine {
                     if moved > drift {
                         drift = moved;
                     }
-                    // This step's move over the radius, squared (as a
-                    // fraction kept undivided, like the overlaps).
-                    let step2 = dt * dt * body.velocity.length_squared();
-                    let r2 = body.radius * body.radius;
-                    if step2 * leap_r2 > leap * r2 {
-                        (leap, leap_r2) = (step2, r2);
+                    let v2 = body.velocity.length_squared();
+                    if v2 > fastest {
+                        fastest = v2;
                     }
                     // A non-finite force or velocity reaches the position in
                     // this very drift; x + y is finite only if both are.
@@ -1214,7 +1229,7 @@ impl Engine {
                 }
                 PassResult {
                     drift,
-                    leap_ratio: (leap / leap_r2).sqrt(),
+                    fastest: fastest.sqrt(),
                     finite,
                     wall_overlap_ratio: worst / worst_r,
                     wall_bonds_broken: broken,
@@ -1439,8 +1454,8 @@ fn run_parts<P: Send, R: Send + Copy + Sync>(
 struct PassResult {
     /// Largest squared displacement since the last neighbour build (m²).
     drift: f64,
-    /// Largest displacement of this step over the particle's radius.
-    leap_ratio: f64,
+    /// Largest speed (m/s).
+    fastest: f64,
     /// Every position is finite.
     finite: bool,
     /// Largest wall overlap over the radius.
@@ -1453,7 +1468,7 @@ impl Default for PassResult {
     fn default() -> Self {
         Self {
             drift: 0.0,
-            leap_ratio: 0.0,
+            fastest: 0.0,
             finite: true,
             wall_overlap_ratio: 0.0,
             wall_bonds_broken: 0,
@@ -1465,7 +1480,7 @@ impl PassResult {
     fn merge(self, o: Self) -> Self {
         Self {
             drift: self.drift.max(o.drift),
-            leap_ratio: self.leap_ratio.max(o.leap_ratio),
+            fastest: self.fastest.max(o.fastest),
             finite: self.finite & o.finite,
             wall_overlap_ratio: self.wall_overlap_ratio.max(o.wall_overlap_ratio),
             wall_bonds_broken: self.wall_bonds_broken + o.wall_bonds_broken,

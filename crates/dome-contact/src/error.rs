@@ -67,8 +67,8 @@ pub enum BlowUpQuantity {
     /// A position became NaN or infinite.
     Position,
     /// A velocity or angular velocity became NaN or infinite, or a disk
-    /// moved more than the overlap bound (a fraction of its radius) in one
-    /// step (the value is then its speed, m/s).
+    /// moved more than the overlap bound (a fraction of the smallest radius)
+    /// in one step (the value is then its speed, m/s).
     Velocity,
     /// Two bodies overlap by more than the allowed fraction of the smaller radius.
     Overlap,

@@ -135,6 +135,8 @@ pub struct Particles {
     pub(crate) next_id: u64,
     /// Some external force or torque was set (else the loop skips them).
     pub(crate) has_loads: bool,
+    /// The smallest radius (m), kept up to date on push and retain.
+    pub(crate) smallest_radius: f64,
 }
 
 impl Particles {
@@ -173,6 +175,14 @@ impl Particles {
     /// Masses `ρ π R² t` (kg).
     pub fn mass(&self) -> &[f64] {
         &self.mass
+    }
+    /// The smallest radius in the store (m); infinite when it is empty.
+    pub fn smallest_radius(&self) -> f64 {
+        if self.body.is_empty() {
+            f64::INFINITY
+        } else {
+            self.smallest_radius
+        }
     }
     /// Moment of inertia of particle `i` about its axis, `½ m R²` (kg m²).
     pub fn inertia(&self, i: usize) -> f64 {
@@ -276,6 +286,11 @@ impl Particles {
             material: spec.material,
             fixity: spec.fixity,
         });
+        self.smallest_radius = if self.body.len() == 1 {
+            r
+        } else {
+            self.smallest_radius.min(r)
+        };
         self.id.push(self.next_id);
         self.next_id += 1;
         self.rotation.push(0.0);
@@ -305,5 +320,10 @@ impl Particles {
         filter(&mut self.inv_inertia, keep);
         filter(&mut self.external_force, keep);
         filter(&mut self.external_torque, keep);
+        self.smallest_radius = self
+            .body
+            .iter()
+            .map(|b| b.radius)
+            .fold(f64::INFINITY, f64::min);
     }
 }

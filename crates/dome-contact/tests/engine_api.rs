@@ -355,3 +355,55 @@ fn free_fall_is_integrated_exactly_from_the_initial_state() {
     let half = v0 + DVec2::new(0.0, -g * (t - 0.5e-4));
     assert!((e.particles().velocity(0) - half).length() < 1e-9);
 }
+
+#[test]
+fn a_phase_change_that_would_make_the_step_unstable_is_refused() {
+    use dome_contact::glam::DVec2;
+    use dome_contact::{
+        ContactError, ContactLaw, ContactModel, Engine, EngineConfig, ParticleSpec, TimeStep,
+    };
+    let soft = ContactLaw {
+        normal_stiffness: 1e6,
+        shear_stiffness: 1e6,
+        ..ContactLaw::default()
+    };
+    let stiff = ContactLaw {
+        normal_stiffness: 1e10,
+        shear_stiffness: 1e10,
+        ..ContactLaw::default()
+    };
+    let mut model = ContactModel::new(2, soft).unwrap();
+    model.set(1, 1, stiff).unwrap();
+    let config = EngineConfig {
+        gravity: DVec2::ZERO,
+        time_step: TimeStep::Fraction(0.5),
+        ..EngineConfig::default()
+    };
+    let mut e = Engine::new(config, model).unwrap();
+    e.add_particle(ParticleSpec::new(DVec2::ZERO, 1.0, 2500.0))
+        .unwrap();
+    e.add_particle(ParticleSpec::new(DVec2::new(5.0, 0.0), 1.0, 2500.0))
+        .unwrap();
+    e.step().unwrap();
+    assert!(matches!(
+        e.set_material(1, 1),
+        Err(ContactError::UnstableTimeStep { .. })
+    ));
+    assert_eq!(
+        e.particles().bodies()[1].material,
+        0,
+        "unchanged on refusal"
+    );
+    assert!(matches!(
+        e.set_material(1, 7),
+        Err(ContactError::UnknownMaterial { .. })
+    ));
+    assert!(matches!(
+        e.set_material(9, 0),
+        Err(ContactError::NoSuchParticle { .. })
+    ));
+    // After re-resolving the step, the change is allowed.
+    e.set_time_step(TimeStep::Fraction(0.5)).unwrap();
+    e.set_material(1, 1).unwrap();
+    e.step().unwrap();
+}
