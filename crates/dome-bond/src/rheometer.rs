@@ -181,14 +181,8 @@ impl ShearCell {
         Ok(())
     }
 
-    /// Shear at the imposed rate `U/H` (1/s) and measure.
-    ///
-    /// The density is [`ShearCell::density`] if set, else the one giving the
-    /// target inertial number at the expected stress `τ_max + η γ̇`. With
-    /// [`ShearCell::paper_viscosity`] set (the paper's mode), the bond
-    /// stiffness is Eq. 5's `k̄s = k̄n = η/(Δt L₀)` at the step it allows,
-    /// `Δt = fraction × critical(k̄s)`, found as a fixed point.
-    pub fn shear(&self, rate: f64) -> Result<ShearPoint, RheometerError> {
+    /// The bonded cell with its walls moving for `rate` (1/s), and its density.
+    fn build(&self, rate: f64) -> Result<(CellRun, f64), RheometerError> {
         self.validate()?;
         if !(rate.is_finite() && rate > 0.0) {
             return Err(RheometerError::InvalidValue {
@@ -249,7 +243,83 @@ impl ShearCell {
             height,
             length: (self.columns - 1) as f64 * 2.0 * self.radius,
         };
+        Ok((run, density))
+    }
+
+    /// Shear at the imposed rate `U/H` (1/s) and measure.
+    ///
+    /// The density is [`ShearCell::density`] if set, else the one giving the
+    /// target inertial number at the expected stress `τ_max + η γ̇`. With
+    /// [`ShearCell::paper_viscosity`] set (the paper's mode), the bond
+    /// stiffness is Eq. 5's `k̄s = k̄n = η/(Δt L₀)` at the step it allows,
+    /// `Δt = fraction × critical(k̄s)`, found as a fixed point.
+    pub fn shear(&self, rate: f64) -> Result<ShearPoint, RheometerError> {
+        let (run, density) = self.build(rate)?;
         run.measure(self, rate, density)
+    }
+
+    /// Hold the shear stress `stress` (Pa) on the top wall (the bottom one
+    /// at rest) and measure the steady creep rate (1/s): the mean wall
+    /// speed over the gap, over the second half of a run as long as
+    /// `strain` at `reference_rate` (1/s), which also sets the density.
+    pub fn creep(
+        &self,
+        stress: f64,
+        reference_rate: f64,
+        strain: f64,
+    ) -> Result<f64, RheometerError> {
+        if !(stress.is_finite() && stress >= 0.0) {
+            return Err(RheometerError::InvalidValue {
+                field: "stress",
+                value: stress,
+                allowed: "finite and >= 0",
+            });
+        }
+        let (mut run, _) = self.build(reference_rate)?;
+        for i in 0..run.walls.len() {
+            if run.walls[i] != WallRow::None {
+                run.engine.particles_mut().set_velocity(i, DVec2::ZERO)?;
+            }
+        }
+        let dt = run.engine.resolve_time_step_with(&run.bonds)?;
+        run.bonds
+            .check_time_step(run.engine.particles().bodies(), dt)?;
+        let steps = (strain / (reference_rate * dt)).ceil() as u64;
+        let load = stress * run.length * self.thickness;
+        let mass: f64 = run
+            .walls
+            .iter()
+            .zip(run.engine.particles().mass())
+            .filter(|(w, _)| **w == WallRow::Top)
+            .map(|(_, m)| m)
+            .sum();
+        let (mut speed, mut sum, mut count) = (0.0, 0.0, 0u64);
+        for s in 0..steps {
+            run.engine.step_with(&mut run.bonds)?;
+            let Some((force, _)) = run.engine.forces() else {
+                continue;
+            };
+            let resist: f64 = run
+                .walls
+                .iter()
+                .zip(&force)
+                .filter(|(w, _)| **w == WallRow::Top)
+                .map(|(_, f)| f.x)
+                .sum();
+            speed += dt * (resist + load) / mass;
+            for i in 0..run.walls.len() {
+                if run.walls[i] == WallRow::Top {
+                    run.engine
+                        .particles_mut()
+                        .set_velocity(i, DVec2::new(speed, 0.0))?;
+                }
+            }
+            if 2 * s >= steps {
+                sum += speed;
+                count += 1;
+            }
+        }
+        Ok(sum / count.max(1) as f64 / run.height)
     }
 
     /// The block on its lattice at `density`, relaxed without bonds

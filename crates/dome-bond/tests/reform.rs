@@ -294,3 +294,18 @@ fn rate_mode_reproduces_a_prescribed_bingham_law_within_15_percent() {
     assert!((fit.yield_stress / tau - 1.0).abs() < 0.15, "{fit:?}");
     assert!((fit.viscosity / eta - 1.0).abs() < 0.15, "{fit:?}");
 }
+
+/// Stress held on the wall of the freshly bonded cell (bond τ̄c = 0.4 MPa):
+/// at 1.0 MPa it does not flow (creep below 10⁻⁶ s⁻¹, i.e. noise), at
+/// 1.5 MPa it flows at more than 100× that. The static yield of the intact
+/// network lies between, 2.5–3.7 τ̄c, well above the 0.54–0.67 τ̄c the rate
+/// sweep finds once the flow has broken and re-formed its bonds
+/// (docs/bonds.md).
+#[test]
+fn below_the_static_yield_the_cell_creeps_100_times_slower_than_above_it() {
+    let cell = ShearCell::paper_core(rate_law(4e5, 1e9, 1.5));
+    let below = cell.creep(1.0e6, 1e-4, 1.0).unwrap();
+    let above = cell.creep(1.5e6, 1e-4, 1.0).unwrap();
+    assert!(below.abs() < 1e-6, "creep below: {below}");
+    assert!(above > 100.0 * 1e-6, "flow above: {above}");
+}
