@@ -7,6 +7,7 @@ mod bench_lammps;
 mod bench_step;
 mod blake;
 mod rheometer;
+mod run;
 
 /// dome-sim tasks: benchmarks, scenes, figures and reports.
 #[derive(Parser)]
@@ -24,6 +25,8 @@ enum Command {
     BenchLammps(bench_lammps::Args),
     /// Blake's (1990) dome: H, R_3D and V from τ₀ₐ, S, α and time, or τ₀ₐ from H and R_3D.
     Blake(blake::Args),
+    /// Run a dome scene (built-in name or TOML file) and write its outputs.
+    Run(run::Args),
     /// Shear a bonded core sample over a sweep of shear rates and fit τ = τ₀ + η γ̇.
     Rheometer(rheometer::Args),
 }
@@ -34,5 +37,6 @@ fn main() -> Result<()> {
         Command::BenchLammps(args) => bench_lammps::run(&args),
         Command::Blake(args) => blake::run(&args),
         Command::Rheometer(args) => rheometer::run(&args),
+        Command::Run(args) => run::run(&args),
     }
 }

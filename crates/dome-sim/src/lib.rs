@@ -2,10 +2,14 @@
 //!
 //! The facade over the dome-* crates (Husain et al. 2019): a dome of disks
 //! over a rigid floor, fed through a conduit, with a bonded Bingham core and
-//! a frictional talus carapace. It re-exports the layer crates and the math
-//! stack, so that a user depends on one crate and never meets a version
-//! mismatch. The scene description and the simulation loop are not written
-//! yet; what is here today is the re-exports.
+//! a frictional talus carapace. A [`Scene`] (TOML) describes a run; a
+//! [`Simulation`] builds it and steps it; [`output`] writes its time series
+//! and pictures. It also re-exports the layer crates and the math stack, so
+//! that a user depends on one crate.
+//!
+//! This is the first cut of the facade (issue 5): one built-in scene
+//! (`quick`), a piston feed, the phase rule, CSV and SVG outputs. Checkpoints,
+//! VTK, PNG and the paper's experiments come next.
 //!
 //! ```
 //! use dome_sim::metrics::{apparent_yield_strength, G};
@@ -14,10 +18,29 @@
 //! assert!((tau / 5.65e5 - 1.0).abs() < 0.01);
 //! # Ok::<(), dome_sim::metrics::MetricsError>(())
 //! ```
+//!
+//! ```
+//! use dome_sim::{Scene, Simulation};
+//! let scene = Scene::builtin("quick")?;
+//! let mut sim = Simulation::new(scene)?;
+//! sim.run_until(2.0, |_, _| true)?;
+//! assert!(sim.records().len() >= 2);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod error;
+pub mod output;
+mod scene;
+mod sim;
 
 pub use dome_bond as bond;
 pub use dome_conduit as conduit;
 pub use dome_contact as contact;
 pub use dome_metrics as metrics;
 pub use dome_phase as phase;
+pub use error::{SceneError, SimError};
 pub use glam;
+pub use scene::{
+    Bonds, Geometry, Material, Materials, ParticleSizes, PhaseSettings, RunSettings, Scene,
+};
+pub use sim::{Record, Simulation, CORE, ROCK, TALUS};

@@ -1,0 +1,51 @@
+//! Errors of the facade.
+
+use dome_bond::BondError;
+use dome_contact::{ContactError, StepError};
+
+/// An invalid scene.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    /// The TOML does not parse, or has an unknown or missing field.
+    #[error("scene does not parse: {0}")]
+    Parse(String),
+    /// A value is out of its allowed range.
+    #[error("{field} = {value} is invalid: allowed {allowed}")]
+    InvalidValue {
+        /// The field, as a path in the scene.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// What is allowed.
+        allowed: &'static str,
+    },
+    /// The flow history is invalid.
+    #[error("feeding: {0}")]
+    Feeding(String),
+    /// No built-in scene has this name.
+    #[error("no built-in scene is called {0:?}")]
+    UnknownScene(String),
+}
+
+/// Why a simulation could not be built or stepped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The scene is invalid.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// The engine refused a value.
+    #[error(transparent)]
+    Contact(#[from] ContactError),
+    /// A bond value or step is invalid.
+    #[error(transparent)]
+    Bond(#[from] BondError),
+    /// A step failed (refused, or blew up).
+    #[error(transparent)]
+    Step(#[from] StepError),
+    /// The dome could not be measured.
+    #[error("metrics: {0}")]
+    Metrics(String),
+    /// The phase rule is invalid.
+    #[error("phase rule: {0}")]
+    Phase(String),
+}

@@ -1,0 +1,84 @@
+//! Outputs: the time series as CSV and a picture of the dome as SVG.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use crate::sim::{Record, Simulation, CORE};
+
+/// Write the records as CSV, one row per output time.
+pub fn write_time_series(
+    path: &Path,
+    records: &[Record],
+) -> Result<(), Box<dyn std::error::Error>> {
+    let mut w = csv::Writer::from_path(path)?;
+    for r in records {
+        w.serialize(r)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// Draw the disks above the conduit's upper part, core red and talus
+/// yellow (as in the paper), with the floor and conduit walls, as SVG.
+pub fn write_snapshot(path: &Path, sim: &Simulation) -> Result<(), Box<dyn std::error::Error>> {
+    let g = sim.scene().geometry;
+    let bodies = sim.engine().particles().bodies();
+    let top = bodies
+        .iter()
+        .map(|b| b.position.y + b.radius)
+        .fold(10.0f64, f64::max);
+    let (x0, x1) = (-g.floor_half_width, g.floor_half_width);
+    let (y0, y1) = (
+        -g.conduit_depth.min(0.5 * g.floor_half_width),
+        (1.2 * top).max(20.0),
+    );
+    let width = 1200u32;
+    let height = ((width as f64) * (y1 - y0) / (x1 - x0)).clamp(200.0, 1200.0) as u32;
+    let root = SVGBackend::new(path, (width, height + 60)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let r = sim.records().last();
+    let caption =
+        match r {
+            Some(r) => {
+                format!(
+            "{}: t = {:.0} s, H = {:.1} m, R_2D = {:.1} m, core {} (red), talus {} (yellow)",
+            sim.scene().name, r.time, r.height, r.radius_2d, r.core, r.talus
+        )
+            }
+            None => sim.scene().name.clone(),
+        };
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .draw()?;
+    let scale = (width as f64 - 60.0) / (x1 - x0);
+    chart.draw_series(bodies.iter().filter(|b| b.position.y > y0).map(|b| {
+        let colour = if b.material == CORE {
+            RGBColor(200, 30, 30)
+        } else {
+            RGBColor(240, 200, 40)
+        };
+        Circle::new(
+            (b.position.x, b.position.y),
+            (b.radius * scale).max(1.0) as i32,
+            colour.filled(),
+        )
+    }))?;
+    let half = 0.5 * g.conduit_width;
+    for wall in [
+        vec![(x0, 0.0), (-half, 0.0), (-half, y0)],
+        vec![(half, y0), (half, 0.0), (x1, 0.0)],
+    ] {
+        chart.draw_series(LineSeries::new(wall, BLACK.stroke_width(2)))?;
+    }
+    root.present()?;
+    Ok(())
+}

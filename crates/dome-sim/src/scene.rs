@@ -1,0 +1,288 @@
+//! The scene: everything a run needs, as TOML (unknown fields refused).
+
+use dome_bond::Rheology;
+use dome_conduit::FlowHistory;
+use serde::{Deserialize, Serialize};
+
+use crate::error::SceneError;
+
+/// A whole scene. See `scenes/quick.toml` for a commented example.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// A name for outputs.
+    pub name: String,
+    /// Floor and conduit.
+    pub geometry: Geometry,
+    /// Core and talus.
+    pub materials: Materials,
+    /// The core's bonds (the Bingham rheology).
+    pub bonds: Bonds,
+    /// Particle sizes.
+    pub particles: ParticleSizes,
+    /// The eruption rate history (3D, m³/s).
+    pub feeding: FlowHistory,
+    /// The core→talus rule.
+    pub phase: PhaseSettings,
+    /// Duration, step and outputs.
+    pub run: RunSettings,
+}
+
+/// Floor and conduit (MODEL.md §2). The conduit axis is at x = 0 and the
+/// floor at y = 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Geometry {
+    /// Floor extent each side of the axis (m).
+    pub floor_half_width: f64,
+    /// Conduit width in 2D, `L` (m).
+    pub conduit_width: f64,
+    /// Depth of conduit that is modelled (m): magma fills it at the start.
+    pub conduit_depth: f64,
+    /// Equivalent 3D conduit radius `r` (m): the out-of-plane width of every
+    /// disk is `w_c = π r² / L` (Eq. A.12).
+    pub conduit_radius_3d: f64,
+}
+
+/// One material's mechanics.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// Density (kg/m³).
+    pub density: f64,
+    /// Young's modulus of the contacts (Pa): `k_n = E w_c / 2` (Eq. 9),
+    /// `k_s = k_n`.
+    pub youngs_modulus: f64,
+    /// Friction angle (degrees); `μ = tan φ`.
+    pub friction_angle: f64,
+}
+
+/// Core and talus (Table 3). Core–talus and wall contacts use the talus law.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Materials {
+    /// Ductile bonded magma.
+    pub core: Material,
+    /// Frictional carapace.
+    pub talus: Material,
+}
+
+/// The core's parallel bonds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Bonds {
+    /// Bond shear strength `τ_max` (Pa), also the tensile strength.
+    pub shear_strength: f64,
+    /// Bond stiffness per unit area (Pa/m), normal and shear.
+    pub stiffness: f64,
+    /// What the bond does at its strength.
+    pub rheology: Rheology,
+    /// Reach (gap over the radius) within which bonds hold and form.
+    pub reach_ratio: f64,
+}
+
+/// Particle radii: uniform in `radius × (1 ± spread)`, seeded.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleSizes {
+    /// Mean radius (m).
+    pub radius: f64,
+    /// Relative half-width of the radius range (dimensionless, in [0, 0.3]).
+    pub spread: f64,
+    /// Seed of the draw.
+    pub seed: u64,
+}
+
+/// The core→talus rule (MODEL.md §6).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhaseSettings {
+    /// Solidus pressure (Pa): core above the floor whose largest principal
+    /// compressive stress falls to it turns to talus.
+    pub solidus_pressure: f64,
+    /// Steps between checks.
+    pub interval: u64,
+}
+
+/// Duration, step, acceleration and outputs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSettings {
+    /// Simulated duration (s).
+    pub duration: f64,
+    /// Time step as a fraction of the critical step (bonds included).
+    pub time_step_fraction: f64,
+    /// PFC local damping coefficient.
+    pub local_damping: f64,
+    /// Inertial mass over true mass (≥ 1). Gravity is divided by it, so
+    /// weights and stresses are unchanged; only inertia grows, which lets the
+    /// step grow by its square root (quasi-static acceleration, MODEL.md §10).
+    pub mass_scaling: f64,
+    /// Simulated time between outputs (s).
+    pub output_interval: f64,
+}
+
+impl Scene {
+    /// Parse a scene from TOML text and check it.
+    pub fn from_toml(text: &str) -> Result<Self, SceneError> {
+        let scene: Scene = toml::from_str(text).map_err(|e| SceneError::Parse(e.to_string()))?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// The scene as TOML text.
+    pub fn to_toml(&self) -> Result<String, SceneError> {
+        toml::to_string(self).map_err(|e| SceneError::Parse(e.to_string()))
+    }
+
+    /// The built-in scenes, by name.
+    pub fn builtin(name: &str) -> Result<Self, SceneError> {
+        let text = match name {
+            "quick" => include_str!("../scenes/quick.toml"),
+            other => return Err(SceneError::UnknownScene(other.to_string())),
+        };
+        Self::from_toml(text)
+    }
+
+    /// Names of the built-in scenes.
+    pub const BUILTIN: &'static [&'static str] = &["quick"];
+
+    /// The out-of-plane width of every disk, `w_c = π r² / L` (m).
+    pub fn thickness(&self) -> f64 {
+        std::f64::consts::PI * self.geometry.conduit_radius_3d.powi(2) / self.geometry.conduit_width
+    }
+
+    /// Check every value; the error names the field, the value and what is allowed.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let g = &self.geometry;
+        positive("geometry.floor_half_width", g.floor_half_width)?;
+        positive("geometry.conduit_width", g.conduit_width)?;
+        positive("geometry.conduit_depth", g.conduit_depth)?;
+        positive("geometry.conduit_radius_3d", g.conduit_radius_3d)?;
+        if g.floor_half_width <= 0.5 * g.conduit_width {
+            return Err(SceneError::InvalidValue {
+                field: "geometry.floor_half_width",
+                value: g.floor_half_width,
+                allowed:
+                    "more than half the conduit width (the floor and conduit walls would overlap)",
+            });
+        }
+        let materials = [
+            (
+                &self.materials.core,
+                [
+                    "materials.core.density",
+                    "materials.core.youngs_modulus",
+                    "materials.core.friction_angle",
+                ],
+            ),
+            (
+                &self.materials.talus,
+                [
+                    "materials.talus.density",
+                    "materials.talus.youngs_modulus",
+                    "materials.talus.friction_angle",
+                ],
+            ),
+        ];
+        for (m, [density, modulus, angle]) in materials {
+            positive(density, m.density)?;
+            positive(modulus, m.youngs_modulus)?;
+            let phi = m.friction_angle;
+            if !(phi.is_finite() && (0.0..90.0).contains(&phi)) {
+                return Err(SceneError::InvalidValue {
+                    field: angle,
+                    value: phi,
+                    allowed: "degrees in [0, 90)",
+                });
+            }
+        }
+        positive("bonds.shear_strength", self.bonds.shear_strength)?;
+        positive("bonds.stiffness", self.bonds.stiffness)?;
+        if let Rheology::Rate { viscosity } = self.bonds.rheology {
+            positive("bonds.rheology.viscosity", viscosity)?;
+        }
+        let reach = self.bonds.reach_ratio;
+        if !(reach.is_finite() && (0.0..=1.0).contains(&reach)) {
+            return Err(SceneError::InvalidValue {
+                field: "bonds.reach_ratio",
+                value: reach,
+                allowed: "in [0, 1]",
+            });
+        }
+        positive("particles.radius", self.particles.radius)?;
+        let spread = self.particles.spread;
+        if !(spread.is_finite() && (0.0..=0.3).contains(&spread)) {
+            return Err(SceneError::InvalidValue {
+                field: "particles.spread",
+                value: spread,
+                allowed: "in [0, 0.3]",
+            });
+        }
+        if 2.0 * self.particles.radius * (1.0 + spread) >= g.conduit_width {
+            return Err(SceneError::InvalidValue {
+                field: "particles.radius",
+                value: self.particles.radius,
+                allowed: "small enough that a disk fits the conduit",
+            });
+        }
+        self.feeding
+            .validate()
+            .map_err(|e| SceneError::Feeding(e.to_string()))?;
+        let p = self.phase.solidus_pressure;
+        if !(p.is_finite() && p >= 0.0) {
+            return Err(SceneError::InvalidValue {
+                field: "phase.solidus_pressure",
+                value: p,
+                allowed: "finite and >= 0 Pa",
+            });
+        }
+        if self.phase.interval == 0 {
+            return Err(SceneError::InvalidValue {
+                field: "phase.interval",
+                value: 0.0,
+                allowed: ">= 1 step",
+            });
+        }
+        let r = &self.run;
+        positive("run.duration", r.duration)?;
+        positive("run.output_interval", r.output_interval)?;
+        let f = r.time_step_fraction;
+        if !(f.is_finite() && f > 0.0 && f <= 1.0) {
+            return Err(SceneError::InvalidValue {
+                field: "run.time_step_fraction",
+                value: f,
+                allowed: "in (0, 1]: above 1 the explicit scheme is unstable",
+            });
+        }
+        let a = r.local_damping;
+        if !(a.is_finite() && (0.0..1.0).contains(&a)) {
+            return Err(SceneError::InvalidValue {
+                field: "run.local_damping",
+                value: a,
+                allowed: "in [0, 1)",
+            });
+        }
+        let s = r.mass_scaling;
+        if !(s.is_finite() && s >= 1.0) {
+            return Err(SceneError::InvalidValue {
+                field: "run.mass_scaling",
+                value: s,
+                allowed: "finite and >= 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+fn positive(field: &'static str, value: f64) -> Result<(), SceneError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(SceneError::InvalidValue {
+            field,
+            value,
+            allowed: "finite and > 0",
+        })
+    }
+}

@@ -1,0 +1,388 @@
+//! The simulation: a dome of disks fed through a conduit by a piston.
+
+use dome_bond::{BondLaw, BondSet, Reforming};
+use dome_contact::glam::DVec2;
+use dome_contact::{
+    ContactLaw, ContactModel, Engine, EngineConfig, Fixity, ParticleSpec, TimeStep, Wall,
+};
+use dome_metrics::{apparent_yield_strength, measure, Disk, MeasureSettings, G};
+use dome_phase::{max_compressive_stress, PhaseRule};
+use serde::{Deserialize, Serialize};
+
+use crate::error::SimError;
+use crate::scene::Scene;
+
+/// Material indices in the engine.
+pub const CORE: u16 = 0;
+/// Talus.
+pub const TALUS: u16 = 1;
+/// Floor and conduit walls (rock: the talus law).
+pub const ROCK: u16 = 2;
+
+/// What is recorded at each output time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    /// Simulated time (s).
+    pub time: f64,
+    /// Dome height above the floor (m).
+    pub height: f64,
+    /// Half-width left of the axis (m).
+    pub radius_left: f64,
+    /// Half-width right of the axis (m).
+    pub radius_right: f64,
+    /// Mean 2D radius (m).
+    pub radius_2d: f64,
+    /// 3D radius by Eq. 23 (m).
+    pub radius_3d_eq23: f64,
+    /// 3D radius by Eq. 24 (m).
+    pub radius_3d_eq24: f64,
+    /// 3D radius of equal volume, Eq. A.18 (m).
+    pub radius_3d_a18: f64,
+    /// Erupted volume: the piston's travel times the conduit section (m³).
+    pub erupted_volume: f64,
+    /// The history's volume at this time (m³).
+    pub history_volume: f64,
+    /// Dome volume from its profile, `A w_c` (m³).
+    pub dome_volume: f64,
+    /// Apparent yield strength τ₀ₐ from H and R_3D (Eq. 23) by Eq. 16 (Pa).
+    pub tau0a: f64,
+    /// Core particles.
+    pub core: usize,
+    /// Talus particles.
+    pub talus: usize,
+    /// Bonds.
+    pub bonds: usize,
+    /// Kinetic energy with the true masses (J).
+    pub kinetic_energy: f64,
+    /// Steps taken.
+    pub step: u64,
+}
+
+/// A dome simulation built from a [`Scene`].
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    scene: Scene,
+    engine: Engine,
+    bonds: BondSet,
+    rule: PhaseRule,
+    /// Indices of the piston row (fixed disks pushing the magma up).
+    piston: Vec<usize>,
+    /// Height of the piston row's centres (m).
+    piston_y: f64,
+    /// Piston travel since the start (m).
+    travel: f64,
+    /// Row spacing of the conduit fill (m).
+    row_height: f64,
+    rng: u64,
+    records: Vec<Record>,
+}
+
+impl Simulation {
+    /// Build the floor, the conduit full of core magma, the piston and the
+    /// bonds.
+    pub fn new(scene: Scene) -> Result<Self, SimError> {
+        scene.validate()?;
+        let t = scene.thickness();
+        let s = scene.run.mass_scaling;
+        let config = EngineConfig {
+            thickness: t,
+            gravity: DVec2::new(0.0, -G / s),
+            skin: 0.3 * scene.particles.radius,
+            local_damping: scene.run.local_damping,
+            time_step: TimeStep::Fraction(scene.run.time_step_fraction),
+            ..EngineConfig::default()
+        };
+        let law = |m: &crate::scene::Material| {
+            let k = m.youngs_modulus * t / 2.0;
+            ContactLaw {
+                normal_stiffness: k,
+                shear_stiffness: k,
+                friction: m.friction_angle.to_radians().tan(),
+                ..ContactLaw::default()
+            }
+        };
+        let (core, talus) = (law(&scene.materials.core), law(&scene.materials.talus));
+        let mut model = ContactModel::new(3, talus)?;
+        model.set(CORE as usize, CORE as usize, core)?;
+        let mut engine = Engine::new(config, model)?;
+        let g = scene.geometry;
+        let half = 0.5 * g.conduit_width;
+        let depth = g.conduit_depth;
+        engine.add_wall(Wall::polyline(
+            vec![
+                DVec2::new(-g.floor_half_width, 0.0),
+                DVec2::new(-half, 0.0),
+                DVec2::new(-half, -depth - 4.0 * scene.particles.radius),
+            ],
+            ROCK,
+        ))?;
+        engine.add_wall(Wall::polyline(
+            vec![
+                DVec2::new(half, -depth - 4.0 * scene.particles.radius),
+                DVec2::new(half, 0.0),
+                DVec2::new(g.floor_half_width, 0.0),
+            ],
+            ROCK,
+        ))?;
+        let r = scene.particles.radius;
+        let spacing = 2.0 * r * (1.0 + scene.particles.spread);
+        let row_height = spacing;
+        let bond = BondLaw {
+            radius_multiplier: 1.0,
+            normal_stiffness: scene.bonds.stiffness,
+            shear_stiffness: scene.bonds.stiffness,
+            tensile_strength: scene.bonds.shear_strength,
+            shear_strength: scene.bonds.shear_strength,
+            rheology: scene.bonds.rheology,
+            viscous_length: 4.0 * r,
+            reach_ratio: scene.bonds.reach_ratio,
+        };
+        let bonds = BondSet::new(
+            bond,
+            t,
+            CORE,
+            Reforming {
+                interval: 10,
+                max_gap_ratio: scene.bonds.reach_ratio,
+            },
+        )?;
+        let mut sim = Self {
+            rule: PhaseRule::new(scene.phase.solidus_pressure)
+                .map_err(|e| SimError::Phase(e.to_string()))?,
+            piston: Vec::new(),
+            piston_y: -depth,
+            travel: 0.0,
+            row_height,
+            rng: scene.particles.seed,
+            records: Vec::new(),
+            engine,
+            bonds,
+            scene,
+        };
+        // The conduit full of magma, rows from the piston up to the vent.
+        let rows = (depth / row_height).floor() as usize;
+        sim.piston = sim.add_row(-depth, true)?;
+        for k in 1..rows {
+            sim.add_row(-depth + k as f64 * row_height, false)?;
+        }
+        sim.bonds
+            .bond_neighbours(&mut sim.engine, sim.scene.bonds.reach_ratio)?;
+        Ok(sim)
+    }
+
+    /// A row of core disks across the conduit at height `y`; fixed and
+    /// moving up at the ascent speed if `piston`.
+    fn add_row(&mut self, y: f64, piston: bool) -> Result<Vec<usize>, SimError> {
+        let g = self.scene.geometry;
+        let p = self.scene.particles;
+        let spacing = 2.0 * p.radius * (1.0 + p.spread);
+        let n = ((g.conduit_width - 0.02 * p.radius) / spacing).floor() as usize;
+        let x0 = -0.5 * (n as f64 - 1.0) * spacing;
+        let density = self.scene.materials.core.density * self.scene.run.mass_scaling;
+        let mut added = Vec::with_capacity(n);
+        for k in 0..n {
+            let u = (splitmix64(&mut self.rng) >> 11) as f64 / (1u64 << 53) as f64;
+            let radius = p.radius * (1.0 + p.spread * (2.0 * u - 1.0));
+            let mut spec =
+                ParticleSpec::new(DVec2::new(x0 + k as f64 * spacing, y), radius, density)
+                    .with_material(CORE);
+            if piston {
+                spec = spec.with_fixity(Fixity {
+                    translation: true,
+                    rotation: true,
+                });
+            }
+            added.push(self.engine.add_particle(spec)?);
+        }
+        Ok(added)
+    }
+
+    /// The scene.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    /// The engine (particles, walls, time).
+    pub fn engine(&self) -> &Engine {
+        &self.engine
+    }
+    /// The bonds.
+    pub fn bonds(&self) -> &BondSet {
+        &self.bonds
+    }
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.engine.time()
+    }
+    /// The records made so far.
+    pub fn records(&self) -> &[Record] {
+        &self.records
+    }
+
+    /// Erupted volume so far (m³): piston travel × conduit width × `w_c`.
+    pub fn erupted_volume(&self) -> f64 {
+        self.travel * self.scene.geometry.conduit_width * self.scene.thickness()
+    }
+
+    /// One step: the piston moves at the ascent speed of the history, a new
+    /// magma row enters below it when it has risen by a row, bonds and
+    /// contacts act, and every `phase.interval` steps core above the floor
+    /// at or below the solidus pressure turns to talus.
+    pub fn step(&mut self) -> Result<(), SimError> {
+        let t = self.engine.time();
+        let g = self.scene.geometry;
+        let speed = self.scene.feeding.rate(t) / (g.conduit_width * self.scene.thickness());
+        for &i in &self.piston {
+            self.engine
+                .particles_mut()
+                .set_velocity(i, DVec2::new(0.0, speed))?;
+        }
+        self.engine.step_with(&mut self.bonds)?;
+        let dt = self.engine.time_step().unwrap_or(0.0);
+        self.travel += speed * dt;
+        self.piston_y += speed * dt;
+        if self.piston_y >= -g.conduit_depth + self.row_height {
+            // Release the piston row into the magma; a new one enters below.
+            for &i in &self.piston {
+                self.engine
+                    .particles_mut()
+                    .set_fixity(i, Fixity::default())?;
+            }
+            self.piston_y -= self.row_height;
+            self.piston = self.add_row(self.piston_y, true)?;
+        }
+        if self.engine.steps() % self.scene.phase.interval == 0 {
+            self.apply_phase_rule()?;
+        }
+        Ok(())
+    }
+
+    /// Core above the floor whose largest compressive stress is at or below
+    /// the solidus pressure turns to talus.
+    fn apply_phase_rule(&mut self) -> Result<(), SimError> {
+        let Some(stress) = self.engine.particle_stress_with(&self.bonds) else {
+            return Ok(());
+        };
+        let turn: Vec<usize> = self
+            .engine
+            .particles()
+            .bodies()
+            .iter()
+            .zip(&stress)
+            .enumerate()
+            .filter(|(_, (b, s))| {
+                b.material == CORE
+                    && b.position.y > b.radius
+                    && !b.fixity.translation
+                    && max_compressive_stress(s) <= self.rule.solidus_pressure
+            })
+            .map(|(i, _)| i)
+            .collect();
+        for i in turn {
+            self.engine.set_material(i, TALUS)?;
+        }
+        Ok(())
+    }
+
+    /// Run until `time` (s), calling `observe` after each record (every
+    /// `run.output_interval`); the observer may stop the run by returning
+    /// false.
+    pub fn run_until(
+        &mut self,
+        time: f64,
+        mut observe: impl FnMut(&Simulation, &Record) -> bool,
+    ) -> Result<(), SimError> {
+        if self.records.is_empty() {
+            let r = self.record()?;
+            self.records.push(r);
+            if !observe(self, &r) {
+                return Ok(());
+            }
+        }
+        let every = self.scene.run.output_interval;
+        while self.engine.time() < time {
+            self.step()?;
+            let last = self.records.last().map_or(0.0, |r| r.time);
+            if self.engine.time() >= last + every || self.engine.time() >= time {
+                let r = self.record()?;
+                self.records.push(r);
+                if !observe(self, &r) {
+                    break;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Measure the dome now.
+    pub fn record(&self) -> Result<Record, SimError> {
+        let p = self.engine.particles();
+        let disks: Vec<Disk> = p
+            .bodies()
+            .iter()
+            .filter(|b| b.position.y + b.radius > 0.0)
+            .map(|b| Disk {
+                x: b.position.x,
+                y: b.position.y,
+                r: b.radius,
+            })
+            .collect();
+        let settings = MeasureSettings {
+            floor: 0.0,
+            axis: 0.0,
+            bin: 2.0 * self.scene.particles.radius,
+            gap_bins: 2,
+        };
+        let t = self.scene.thickness();
+        let m = if disks.is_empty() {
+            None
+        } else {
+            Some(measure(&disks, &settings).map_err(|e| SimError::Metrics(e.to_string()))?)
+        };
+        let (height, rl, rr, r2, area) = m.as_ref().map_or((0.0, 0.0, 0.0, 0.0, 0.0), |m| {
+            (
+                m.height,
+                m.radius_left,
+                m.radius_right,
+                m.radius_mean,
+                m.area,
+            )
+        });
+        let r23 = dome_metrics::radius_3d_eq23(r2);
+        let rho = self.scene.materials.core.density;
+        let tau0a = if height > 0.0 && r23 > 0.0 {
+            apparent_yield_strength(height, r23, rho, G).unwrap_or(f64::NAN)
+        } else {
+            f64::NAN
+        };
+        let s = self.scene.run.mass_scaling;
+        let core = p.bodies().iter().filter(|b| b.material == CORE).count();
+        Ok(Record {
+            time: self.engine.time(),
+            height,
+            radius_left: rl,
+            radius_right: rr,
+            radius_2d: r2,
+            radius_3d_eq23: r23,
+            radius_3d_eq24: dome_metrics::radius_3d_eq24(r2),
+            radius_3d_a18: dome_metrics::radius_3d_equal_volume(r2, t),
+            erupted_volume: self.erupted_volume(),
+            history_volume: self.scene.feeding.volume(self.engine.time()),
+            dome_volume: area * t,
+            tau0a,
+            core,
+            talus: p.len() - core,
+            bonds: self.bonds.len(),
+            kinetic_energy: p.kinetic_energy() / s,
+            step: self.engine.steps(),
+        })
+    }
+}
+
+/// splitmix64: a fixed, documented generator, so scenes repeat.
+fn splitmix64(state: &mut u64) -> u64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}

@@ -1,0 +1,102 @@
+//! Scenes: TOML round trip, typed errors for invalid values, a parser that
+//! never panics.
+#![allow(clippy::unwrap_used)]
+
+use dome_sim::{Scene, SceneError};
+use proptest::prelude::*;
+
+fn quick_text() -> String {
+    Scene::builtin("quick").unwrap().to_toml().unwrap()
+}
+
+#[test]
+fn a_scene_round_trips_through_toml_unchanged() {
+    let scene = Scene::builtin("quick").unwrap();
+    let again = Scene::from_toml(&scene.to_toml().unwrap()).unwrap();
+    assert_eq!(scene, again);
+}
+
+/// The quick scene with one `key = value` line replaced.
+fn with(key: &str, value: &str) -> Result<Scene, SceneError> {
+    let text: String = quick_text()
+        .lines()
+        .map(|l| {
+            if l.trim_start().starts_with(&format!("{key} =")) {
+                format!("{key} = {value}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    Scene::from_toml(&text)
+}
+
+fn field_of(e: SceneError) -> &'static str {
+    match e {
+        SceneError::InvalidValue { field, .. } => field,
+        other => panic!("expected an invalid value, got {other:?}"),
+    }
+}
+
+#[test]
+fn invalid_values_name_their_field() {
+    assert_eq!(
+        field_of(with("radius", "-1.5").unwrap_err()),
+        "particles.radius"
+    );
+    assert_eq!(
+        field_of(with("density", "nan").unwrap_err()),
+        "materials.core.density"
+    );
+    assert_eq!(
+        field_of(with("time_step_fraction", "1.5").unwrap_err()),
+        "run.time_step_fraction"
+    );
+    assert_eq!(
+        field_of(with("floor_half_width", "10.0").unwrap_err()),
+        "geometry.floor_half_width"
+    );
+    assert_eq!(
+        field_of(with("mass_scaling", "0.5").unwrap_err()),
+        "run.mass_scaling"
+    );
+    assert_eq!(
+        field_of(with("spread", "0.9").unwrap_err()),
+        "particles.spread"
+    );
+}
+
+#[test]
+fn a_negative_flow_history_and_an_unknown_field_are_refused() {
+    assert!(matches!(
+        with("rate", "-20.0").unwrap_err(),
+        SceneError::Feeding(_)
+    ));
+    let text = quick_text().replace("[run]", "[run]\nwarp_speed = 9.0");
+    let err = Scene::from_toml(&text).unwrap_err();
+    assert!(
+        matches!(&err, SceneError::Parse(m) if m.contains("warp_speed")),
+        "{err}"
+    );
+    assert!(matches!(
+        Scene::builtin("nope"),
+        Err(SceneError::UnknownScene(_))
+    ));
+}
+
+proptest! {
+    #[test]
+    fn the_parser_never_panics_on_any_text(text in "\\PC{0,400}") {
+        let _ = Scene::from_toml(&text);
+    }
+
+    #[test]
+    fn the_parser_never_panics_on_a_mutated_scene(cut in 0usize..2000, insert in "[ -~]{0,12}") {
+        let base = quick_text();
+        let at = cut.min(base.len());
+        let at = (0..=at).rev().find(|&i| base.is_char_boundary(i)).unwrap_or(0);
+        let text = format!("{}{}{}", &base[..at], insert, &base[at..]);
+        let _ = Scene::from_toml(&text);
+    }
+}

@@ -1,0 +1,78 @@
+//! `cargo xtask run <scene>`: run a built-in scene or a scene file, with a
+//! progress bar, and write its time series and picture.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use dome_sim::{output, Scene, Simulation};
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// Arguments of `cargo xtask run`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A built-in scene's name (`quick`) or a scene file (TOML).
+    scene: String,
+    /// Output directory (default `out/<scene name>`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// Run the scene to its duration.
+pub fn run(args: &Args) -> Result<()> {
+    let scene = if Scene::BUILTIN.contains(&args.scene.as_str()) {
+        Scene::builtin(&args.scene)?
+    } else {
+        let text = std::fs::read_to_string(&args.scene)
+            .with_context(|| format!("reading {}", args.scene))?;
+        Scene::from_toml(&text)?
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+    std::fs::create_dir_all(&out)?;
+    std::fs::write(out.join("scene.toml"), scene.to_toml()?)?;
+    let duration = scene.run.duration;
+    let mut sim = Simulation::new(scene)?;
+    let bar = ProgressBar::new(duration.ceil() as u64);
+    bar.set_style(ProgressStyle::with_template(
+        "{bar:40} {pos}/{len} s simulated  {msg}  ETA {eta}",
+    )?);
+    let started = Instant::now();
+    sim.run_until(duration, |sim, r| {
+        let wall = started.elapsed().as_secs_f64().max(1e-9);
+        bar.set_position(r.time as u64);
+        bar.set_message(format!(
+            "{} disks, {:.0} steps/s, H {:.1} m, R_2D {:.1} m",
+            sim.engine().particles().len(),
+            r.step as f64 / wall,
+            r.height,
+            r.radius_2d
+        ));
+        true
+    })?;
+    bar.finish();
+    let wall = started.elapsed().as_secs_f64();
+    output::write_time_series(&out.join("time_series.csv"), sim.records())
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    output::write_snapshot(&out.join("dome.svg"), &sim).map_err(|e| anyhow::anyhow!("{e}"))?;
+    if let Some(r) = sim.records().last() {
+        println!(
+            "scene {}: t = {:.0} s in {wall:.1} s wall, {} steps",
+            sim.scene().name,
+            r.time,
+            r.step
+        );
+        println!(
+            "H = {:.1} m, R_2D = {:.1} m (left {:.1}, right {:.1}), R_3D = {:.1} m (Eq. 23), {:.1} m (Eq. 24), {:.1} m (A.18)",
+            r.height, r.radius_2d, r.radius_left, r.radius_right, r.radius_3d_eq23, r.radius_3d_eq24, r.radius_3d_a18
+        );
+        println!(
+            "tau0a = {:.3e} Pa, erupted {:.3e} m3 (history {:.3e}), dome {:.3e} m3, core {}, talus {}, bonds {}",
+            r.tau0a, r.erupted_volume, r.history_volume, r.dome_volume, r.core, r.talus, r.bonds
+        );
+    }
+    println!("wrote {}", out.display());
+    Ok(())
+}
