@@ -16,6 +16,13 @@ pub struct Args {
     /// Output directory (default `out/<scene name>`).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Write `checkpoint.bin` in the output directory every this many
+    /// simulated seconds (0: only at the end).
+    #[arg(long, default_value_t = 0.0)]
+    checkpoint_every: f64,
+    /// Resume from a checkpoint file instead of starting the scene.
+    #[arg(long)]
+    resume: Option<PathBuf>,
 }
 
 /// Run the scene to its duration.
@@ -34,7 +41,17 @@ pub fn run(args: &Args) -> Result<()> {
     std::fs::create_dir_all(&out)?;
     std::fs::write(out.join("scene.toml"), scene.to_toml()?)?;
     let duration = scene.run.duration;
-    let mut sim = Simulation::new(scene)?;
+    let mut sim = match &args.resume {
+        Some(path) => {
+            let sim = Simulation::load_checkpoint(path)?;
+            println!("resumed {} at t = {:.1} s", path.display(), sim.time());
+            sim
+        }
+        None => Simulation::new(scene)?,
+    };
+    let checkpoint = out.join("checkpoint.bin");
+    let mut next_checkpoint = sim.time() + args.checkpoint_every;
+    let mut saved: Result<(), dome_sim::SimError> = Ok(());
     let bar = ProgressBar::new(duration.ceil() as u64);
     bar.set_style(ProgressStyle::with_template(
         "{bar:40} {pos}/{len} s simulated  {msg}  ETA {eta}",
@@ -50,8 +67,15 @@ pub fn run(args: &Args) -> Result<()> {
             r.height,
             r.radius_2d
         ));
+        if args.checkpoint_every > 0.0 && r.time >= next_checkpoint {
+            next_checkpoint += args.checkpoint_every;
+            saved = sim.save_checkpoint(&checkpoint);
+            return saved.is_ok();
+        }
         true
     })?;
+    saved?;
+    sim.save_checkpoint(&checkpoint)?;
     bar.finish();
     let wall = started.elapsed().as_secs_f64();
     output::write_time_series(&out.join("time_series.csv"), sim.records())

@@ -38,9 +38,11 @@ impl BondSection {
     }
 }
 
-/// What a bond does when its shear stress reaches the shear strength.
+/// What a bond does when its shear stress reaches the shear strength. In
+/// TOML: `"brittle"`, `"paper"`, or `{ rate = { viscosity = 1e9 } }`
+/// (externally tagged, so that checkpoints can store it too).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields, rename_all = "snake_case", tag = "kind")]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub enum Rheology {
     /// PFC's linear parallel bond: it breaks, like at its tensile strength.
     #[default]

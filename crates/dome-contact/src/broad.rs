@@ -16,7 +16,7 @@ use crate::wall::Segment;
 
 /// Candidate pairs and wall contacts, sorted, with CSR indices for the
 /// deterministic per-particle sums.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct NeighbourList {
     /// Candidate pairs as `(i << 32) | j`, `i < j`, sorted.
     pub keys: Vec<u64>,

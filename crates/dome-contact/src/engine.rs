@@ -181,8 +181,9 @@ pub struct ContactHistory {
     /// The contact carries an intact contact bond.
     pub bonded: bool,
     /// The pair's force slot holds a non-zero force (so a pair that stays
-    /// apart costs no store).
-    #[serde(skip)]
+    /// apart costs no store). Kept in checkpoints: a pair that parts on the
+    /// next step resets its spring only if it was loaded.
+    #[serde(default)]
     pub(crate) loaded: bool,
 }
 
@@ -302,6 +303,122 @@ pub struct Engine {
     stats: EngineStats,
     energy_last: f64,
     energy_doublings: u32,
+}
+
+/// An engine as a checkpoint stores it: everything but caches (the parry
+/// trees, the hot-loop law table, the force buffers), which are rebuilt on
+/// load. Resuming gives bit-identical steps: the neighbour list, contact
+/// histories (with their `loaded` flags), the step and the blow-up
+/// counters are all kept.
+#[derive(Serialize)]
+struct EngineStateRef<'a> {
+    config: &'a EngineConfig,
+    model: &'a ContactModel,
+    particles: &'a Particles,
+    walls: &'a [Wall],
+    segments: &'a [Segment],
+    list: &'a NeighbourList,
+    history: &'a [ContactHistory],
+    wall_history: &'a [ContactHistory],
+    list_stale: bool,
+    dt: Option<f64>,
+    time: f64,
+    steps: u64,
+    stats: EngineStats,
+    energy_last: f64,
+    energy_doublings: u32,
+}
+
+/// The owned form of [`EngineStateRef`].
+#[derive(Deserialize)]
+struct EngineState {
+    config: EngineConfig,
+    model: ContactModel,
+    particles: Particles,
+    walls: Vec<Wall>,
+    segments: Vec<Segment>,
+    list: NeighbourList,
+    history: Vec<ContactHistory>,
+    wall_history: Vec<ContactHistory>,
+    list_stale: bool,
+    dt: Option<f64>,
+    time: f64,
+    steps: u64,
+    stats: EngineStats,
+    energy_last: f64,
+    energy_doublings: u32,
+}
+
+impl Serialize for Engine {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        EngineStateRef {
+            config: &self.config,
+            model: &self.model,
+            particles: &self.particles,
+            walls: &self.walls,
+            segments: &self.segments,
+            list: &self.list,
+            history: &self.history,
+            wall_history: &self.wall_history,
+            list_stale: self.list_stale,
+            dt: self.dt,
+            time: self.time,
+            steps: self.steps,
+            stats: self.stats,
+            energy_last: self.energy_last,
+            energy_doublings: self.energy_doublings,
+        }
+        .serialize(serializer)
+    }
+}
+
+impl<'de> Deserialize<'de> for Engine {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let s = EngineState::deserialize(deserializer)?;
+        s.config.validate().map_err(D::Error::custom)?;
+        let n = s.particles.len();
+        let consistent = s.history.len() == s.list.keys.len()
+            && s.wall_history.len() == s.list.wall_keys.len()
+            && (s.list_stale
+                || (s.list.row_start.len() == n + 1
+                    && s.list.col_start.len() == n + 1
+                    && s.list.wall_start.len() == n + 1
+                    && s.list.position_at_build.len() == n))
+            && s.model.materials() > 0;
+        if !consistent {
+            return Err(D::Error::custom(
+                "engine state is inconsistent (histories or indices do not match the lists)",
+            ));
+        }
+        let mut broad = BroadPhase::default();
+        broad.invalidate_particles();
+        broad.invalidate_walls();
+        Ok(Self {
+            laws: s.model.coefficient_table(),
+            pair_force: vec![PairForce::default(); s.list.keys.len()],
+            wall_force: vec![PairForce::default(); s.list.wall_keys.len()],
+            config: s.config,
+            model: s.model,
+            particles: s.particles,
+            walls: s.walls,
+            segments: s.segments,
+            broad,
+            list: s.list,
+            history: s.history,
+            wall_history: s.wall_history,
+            extra_force: Vec::new(),
+            extra_torque: Vec::new(),
+            list_stale: s.list_stale,
+            forces_valid: false,
+            dt: s.dt,
+            time: s.time,
+            steps: s.steps,
+            stats: s.stats,
+            energy_last: s.energy_last,
+            energy_doublings: s.energy_doublings,
+        })
+    }
 }
 
 impl Engine {

@@ -45,6 +45,9 @@ pub enum SimError {
     /// The dome could not be measured.
     #[error("metrics: {0}")]
     Metrics(String),
+    /// A checkpoint could not be written or read; nothing was loaded.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
     /// The phase rule is invalid.
     #[error("phase rule: {0}")]
     Phase(String),

@@ -8,8 +8,9 @@
 //! that a user depends on one crate.
 //!
 //! This is the first cut of the facade (issue 5): one built-in scene
-//! (`quick`), a piston feed, the phase rule, CSV and SVG outputs. Checkpoints,
-//! VTK, PNG and the paper's experiments come next.
+//! (`quick`), a piston feed, the phase rule, CSV and SVG outputs, and
+//! checkpoints that resume bit-identically. VTK, PNG and the paper's
+//! experiments come next.
 //!
 //! ```
 //! use dome_sim::metrics::{apparent_yield_strength, G};

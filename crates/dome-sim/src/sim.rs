@@ -12,6 +12,11 @@ use serde::{Deserialize, Serialize};
 use crate::error::SimError;
 use crate::scene::Scene;
 
+/// First bytes of a checkpoint.
+const CHECKPOINT_MAGIC: &[u8; 8] = b"DOMESIM\0";
+/// Checkpoint format; bumped when the state's layout changes.
+const CHECKPOINT_VERSION: u32 = 1;
+
 /// Material indices in the engine.
 pub const CORE: u16 = 0;
 /// Talus.
@@ -59,8 +64,11 @@ pub struct Record {
 }
 
 /// A dome simulation built from a [`Scene`].
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Simulation {
+    /// Kept as TOML text in checkpoints: the flow history's tagged form
+    /// needs a self-describing format.
+    #[serde(with = "scene_as_toml")]
     scene: Scene,
     engine: Engine,
     bonds: BondSet,
@@ -195,6 +203,71 @@ impl Simulation {
             added.push(self.engine.add_particle(spec)?);
         }
         Ok(added)
+    }
+
+    /// The whole state as checkpoint bytes: a header (magic, format
+    /// version, payload length) and the postcard encoding. Resuming from
+    /// them gives bit-identical results to an uninterrupted run.
+    pub fn checkpoint(&self) -> Result<Vec<u8>, SimError> {
+        let payload = postcard::to_stdvec(self).map_err(|e| SimError::Checkpoint(e.to_string()))?;
+        let mut bytes = Vec::with_capacity(payload.len() + 20);
+        bytes.extend_from_slice(CHECKPOINT_MAGIC);
+        bytes.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
+        bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&payload);
+        Ok(bytes)
+    }
+
+    /// A simulation from checkpoint bytes. Refused, with nothing loaded, if
+    /// the header is not ours, the length does not match (a truncated or
+    /// padded file), or the payload does not decode into a consistent state.
+    pub fn resume(bytes: &[u8]) -> Result<Self, SimError> {
+        let bad = |why: &str| SimError::Checkpoint(why.to_string());
+        let header = CHECKPOINT_MAGIC.len() + 12;
+        if bytes.len() < header || &bytes[..CHECKPOINT_MAGIC.len()] != CHECKPOINT_MAGIC {
+            return Err(bad("not a dome-sim checkpoint (bad header)"));
+        }
+        let m = CHECKPOINT_MAGIC.len();
+        let word = |at: usize, len: usize| {
+            let mut b = [0u8; 8];
+            b[..len].copy_from_slice(&bytes[at..at + len]);
+            u64::from_le_bytes(b)
+        };
+        let version = word(m, 4) as u32;
+        if version != CHECKPOINT_VERSION {
+            return Err(bad(&format!(
+                "checkpoint format {version}, this build reads {CHECKPOINT_VERSION}"
+            )));
+        }
+        let length = word(m + 4, 8);
+        if length != (bytes.len() - header) as u64 {
+            return Err(bad(&format!(
+                "truncated or padded: the header says {length} bytes, the file holds {}",
+                bytes.len() - header
+            )));
+        }
+        let sim: Simulation = postcard::from_bytes(&bytes[header..])
+            .map_err(|e| SimError::Checkpoint(e.to_string()))?;
+        sim.scene.validate()?;
+        Ok(sim)
+    }
+
+    /// Write a checkpoint to `path`, atomically (a temporary file renamed
+    /// over it): a crash while writing leaves the last one whole.
+    pub fn save_checkpoint(&self, path: &std::path::Path) -> Result<(), SimError> {
+        let bytes = self.checkpoint()?;
+        let tmp = path.with_extension("tmp");
+        let io = |e: std::io::Error| SimError::Checkpoint(format!("{}: {e}", path.display()));
+        std::fs::write(&tmp, bytes).map_err(io)?;
+        std::fs::rename(&tmp, path).map_err(io)?;
+        Ok(())
+    }
+
+    /// Resume from the checkpoint file at `path`.
+    pub fn load_checkpoint(path: &std::path::Path) -> Result<Self, SimError> {
+        let bytes = std::fs::read(path)
+            .map_err(|e| SimError::Checkpoint(format!("{}: {e}", path.display())))?;
+        Self::resume(&bytes)
     }
 
     /// The scene.
@@ -375,6 +448,24 @@ impl Simulation {
             kinetic_energy: p.kinetic_energy() / s,
             step: self.engine.steps(),
         })
+    }
+}
+
+/// The scene in a checkpoint: its TOML text.
+mod scene_as_toml {
+    use super::Scene;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(scene: &Scene, s: S) -> Result<S::Ok, S::Error> {
+        scene
+            .to_toml()
+            .map_err(serde::ser::Error::custom)?
+            .serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Scene, D::Error> {
+        let text = String::deserialize(d)?;
+        Scene::from_toml(&text).map_err(serde::de::Error::custom)
     }
 }
 

@@ -1,0 +1,89 @@
+//! Checkpoints: resuming gives bit-identical results to an uninterrupted
+//! run; a damaged checkpoint is refused, never half-loaded.
+#![allow(clippy::unwrap_used)]
+
+use dome_sim::{Scene, SimError, Simulation};
+
+fn quick() -> Simulation {
+    Simulation::new(Scene::builtin("quick").unwrap()).unwrap()
+}
+
+/// Every bit of the state that the physics carries.
+fn state(sim: &Simulation) -> Vec<u64> {
+    let mut bits = vec![sim.engine().steps(), sim.time().to_bits()];
+    for b in sim.engine().particles().bodies() {
+        bits.extend([
+            b.position.x.to_bits(),
+            b.position.y.to_bits(),
+            b.velocity.x.to_bits(),
+            b.velocity.y.to_bits(),
+            b.angular_velocity.to_bits(),
+            b.material as u64,
+        ]);
+    }
+    for b in sim.bonds().bonds() {
+        bits.extend([
+            ((b.i as u64) << 32) | b.j as u64,
+            b.normal_force.to_bits(),
+            b.shear_force.to_bits(),
+            b.moment.to_bits(),
+        ]);
+    }
+    bits
+}
+
+#[test]
+fn a_resumed_run_is_bit_identical_to_an_uninterrupted_one() {
+    let mut straight = quick();
+    straight.run_until(600.0, |_, _| true).unwrap();
+
+    let mut first = quick();
+    first.run_until(250.0, |_, _| true).unwrap();
+    let dir = std::env::temp_dir().join(format!("dome-sim-checkpoint-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("quick.ckpt");
+    first.save_checkpoint(&path).unwrap();
+    drop(first);
+    let mut resumed = Simulation::load_checkpoint(&path).unwrap();
+    // Steps land on the same times: run the same number as the straight run.
+    while resumed.engine().steps() < straight.engine().steps() {
+        resumed.step().unwrap();
+    }
+    assert_eq!(state(&resumed), state(&straight));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_damaged_checkpoint_is_refused() {
+    let mut sim = quick();
+    sim.run_until(60.0, |_, _| true).unwrap();
+    let bytes = sim.checkpoint().unwrap();
+    for cut in [0, 7, 20, bytes.len() / 2, bytes.len() - 1] {
+        assert!(
+            matches!(
+                Simulation::resume(&bytes[..cut]),
+                Err(SimError::Checkpoint(_))
+            ),
+            "cut at {cut}"
+        );
+    }
+    let mut padded = bytes.clone();
+    padded.push(0);
+    assert!(matches!(
+        Simulation::resume(&padded),
+        Err(SimError::Checkpoint(_))
+    ));
+    let mut wrong = bytes.clone();
+    wrong[0] ^= 0xff;
+    assert!(matches!(
+        Simulation::resume(&wrong),
+        Err(SimError::Checkpoint(_))
+    ));
+    // The header's length is right but the payload is garbage.
+    let mut garbage = bytes.clone();
+    for b in garbage[20..].iter_mut() {
+        *b = 0xff;
+    }
+    assert!(Simulation::resume(&garbage).is_err());
+    assert!(Simulation::resume(&bytes).is_ok());
+}
