@@ -43,5 +43,6 @@ pub use error::{SceneError, SimError};
 pub use glam;
 pub use scene::{
     Bonds, Geometry, Material, Materials, ParticleSizes, PhaseSettings, RunSettings, Scene,
+    StrengthChange,
 };
 pub use sim::{Record, Simulation, CORE, ROCK, TALUS};

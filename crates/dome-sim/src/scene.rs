@@ -68,7 +68,7 @@ pub struct Materials {
 }
 
 /// The core's parallel bonds.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Bonds {
     /// Bond shear strength `τ_max` (Pa), also the tensile strength.
@@ -79,6 +79,26 @@ pub struct Bonds {
     pub rheology: Rheology,
     /// Reach (gap over the radius) within which bonds hold and form.
     pub reach_ratio: f64,
+    /// Changes of the strength given to magma injected after a trigger
+    /// (the Pelean experiment: 40 MPa once R_2D reaches 105 m). Triggers are
+    /// checked at output times.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub schedule: Vec<StrengthChange>,
+}
+
+/// A change of the injected magma's bond strength.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StrengthChange {
+    /// Trigger: the dome's mean 2D radius reaches this (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius_2d_above: Option<f64>,
+    /// Trigger: the simulated time reaches this (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_after: Option<f64>,
+    /// New bond shear strength (and tensile strength) for magma injected
+    /// from then on (Pa).
+    pub shear_strength: f64,
 }
 
 /// Particle radii: uniform in `radius × (1 ± spread)`, seeded.
@@ -98,8 +118,15 @@ pub struct ParticleSizes {
 #[serde(deny_unknown_fields)]
 pub struct PhaseSettings {
     /// Solidus pressure (Pa): core above the floor whose largest principal
-    /// compressive stress falls to it turns to talus.
-    pub solidus_pressure: f64,
+    /// compressive stress falls to it turns to talus. Give this or
+    /// `temperature`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solidus_pressure: Option<f64>,
+    /// Magma temperature (K): the solidus pressure is where the
+    /// Melnik–Sparks solidus reaches it, on the branch above the fit's
+    /// maximum at 0.393 MPa (searched in 0.4–200 MPa).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub temperature: Option<f64>,
     /// Steps between checks.
     pub interval: u64,
 }
@@ -146,6 +173,36 @@ impl Scene {
 
     /// Names of the built-in scenes.
     pub const BUILTIN: &'static [&'static str] = &["quick"];
+
+    /// The solidus pressure (Pa) the phase rule uses: given, or from the
+    /// temperature through the Melnik–Sparks solidus.
+    pub fn solidus_pressure(&self) -> Result<f64, SceneError> {
+        match (self.phase.solidus_pressure, self.phase.temperature) {
+            (Some(p), None) => {
+                if p.is_finite() && p >= 0.0 {
+                    Ok(p)
+                } else {
+                    Err(SceneError::InvalidValue {
+                        field: "phase.solidus_pressure",
+                        value: p,
+                        allowed: "finite and >= 0 Pa",
+                    })
+                }
+            }
+            (None, Some(t)) => dome_phase::MeltingCurve::SOLIDUS
+                .closure_pressure(t, (0.4e6, 200e6))
+                .map_err(|_| SceneError::InvalidValue {
+                    field: "phase.temperature",
+                    value: t,
+                    allowed: "a temperature (K) the solidus reaches between 0.4 and 200 MPa (about 1004-1264 K)",
+                }),
+            (p, _) => Err(SceneError::InvalidValue {
+                field: "phase",
+                value: p.unwrap_or(f64::NAN),
+                allowed: "exactly one of solidus_pressure and temperature",
+            }),
+        }
+    }
 
     /// The out-of-plane width of every disk, `w_c = π r² / L` (m).
     pub fn thickness(&self) -> f64 {
@@ -229,13 +286,28 @@ impl Scene {
         self.feeding
             .validate()
             .map_err(|e| SceneError::Feeding(e.to_string()))?;
-        let p = self.phase.solidus_pressure;
-        if !(p.is_finite() && p >= 0.0) {
-            return Err(SceneError::InvalidValue {
-                field: "phase.solidus_pressure",
-                value: p,
-                allowed: "finite and >= 0 Pa",
-            });
+        self.solidus_pressure()?;
+        for change in &self.bonds.schedule {
+            positive("bonds.schedule.shear_strength", change.shear_strength)?;
+            match (change.radius_2d_above, change.time_after) {
+                (Some(r), None) => positive("bonds.schedule.radius_2d_above", r)?,
+                (None, Some(t)) => {
+                    if !(t.is_finite() && t >= 0.0) {
+                        return Err(SceneError::InvalidValue {
+                            field: "bonds.schedule.time_after",
+                            value: t,
+                            allowed: "finite and >= 0 s",
+                        });
+                    }
+                }
+                _ => {
+                    return Err(SceneError::InvalidValue {
+                        field: "bonds.schedule",
+                        value: f64::NAN,
+                        allowed: "exactly one trigger per change: radius_2d_above or time_after",
+                    })
+                }
+            }
         }
         if self.phase.interval == 0 {
             return Err(SceneError::InvalidValue {

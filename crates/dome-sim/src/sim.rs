@@ -83,6 +83,10 @@ pub struct Simulation {
     row_height: f64,
     rng: u64,
     records: Vec<Record>,
+    /// Which strength changes have fired.
+    schedule_done: Vec<bool>,
+    /// What happened when: `(time, description)`.
+    events: Vec<(f64, String)>,
 }
 
 impl Simulation {
@@ -155,8 +159,10 @@ impl Simulation {
             },
         )?;
         let mut sim = Self {
-            rule: PhaseRule::new(scene.phase.solidus_pressure)
+            rule: PhaseRule::new(scene.solidus_pressure()?)
                 .map_err(|e| SimError::Phase(e.to_string()))?,
+            schedule_done: vec![false; scene.bonds.schedule.len()],
+            events: Vec::new(),
             piston: Vec::new(),
             piston_y: -depth,
             travel: 0.0,
@@ -290,6 +296,43 @@ impl Simulation {
     pub fn records(&self) -> &[Record] {
         &self.records
     }
+    /// Events so far (strength changes): `(time s, description)`.
+    pub fn events(&self) -> &[(f64, String)] {
+        &self.events
+    }
+    /// The phase rule in use.
+    pub fn phase_rule(&self) -> PhaseRule {
+        self.rule
+    }
+
+    /// Fire the strength changes whose trigger `record` meets.
+    fn apply_schedule(&mut self, record: &Record) -> Result<(), SimError> {
+        for (k, change) in self.scene.bonds.schedule.iter().enumerate() {
+            if self.schedule_done[k] {
+                continue;
+            }
+            let fired = change
+                .radius_2d_above
+                .is_some_and(|r| record.radius_2d >= r)
+                || change.time_after.is_some_and(|t| record.time >= t);
+            if fired {
+                let s = change.shear_strength;
+                self.bonds.set_injection_strength(dome_bond::BondStrength {
+                    tensile: s,
+                    shear: s,
+                })?;
+                self.schedule_done[k] = true;
+                self.events.push((
+                    record.time,
+                    format!(
+                        "injected magma bonds at {s:.3e} Pa from t = {:.1} s (R_2D = {:.1} m)",
+                        record.time, record.radius_2d
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
 
     /// Erupted volume so far (m³): piston travel × conduit width × `w_c`.
     pub fn erupted_volume(&self) -> f64 {
@@ -367,6 +410,7 @@ impl Simulation {
         if self.records.is_empty() {
             let r = self.record()?;
             self.records.push(r);
+            self.apply_schedule(&r)?;
             if !observe(self, &r) {
                 return Ok(());
             }
@@ -378,6 +422,7 @@ impl Simulation {
             if self.engine.time() >= last + every || self.engine.time() >= time {
                 let r = self.record()?;
                 self.records.push(r);
+                self.apply_schedule(&r)?;
                 if !observe(self, &r) {
                     break;
                 }

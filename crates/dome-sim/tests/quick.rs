@@ -70,7 +70,7 @@ fn talus_forms_on_the_surface_and_nowhere_deep_inside() {
     // h = 0.4 MPa / (2500 kg/m³ × 9.81 m/s²) = 16.3 m; two disk diameters
     // on top for the granularity of the surface and of the stress.
     let scene = sim.scene();
-    let carapace = scene.phase.solidus_pressure / (scene.materials.core.density * 9.81)
+    let carapace = scene.solidus_pressure().unwrap() / (scene.materials.core.density * 9.81)
         + 4.0 * scene.particles.radius;
     // Measured on this run: within the top 12 m every disk is talus; core
     // starts at 12–15 m and dominates below 21 m. So: no core within half
@@ -123,4 +123,30 @@ fn results_are_identical_on_1_and_2_threads() {
         );
         assert_eq!(a.kinetic_energy.to_bits(), b.kinetic_energy.to_bits());
     }
+}
+
+#[test]
+fn magma_injected_after_a_trigger_bonds_with_the_new_strength() {
+    let mut scene = Scene::builtin("quick").unwrap();
+    scene.bonds.schedule.push(dome_sim::StrengthChange {
+        radius_2d_above: None,
+        time_after: Some(240.0),
+        shear_strength: 4e7,
+    });
+    let mut sim = Simulation::new(scene).unwrap();
+    sim.run_until(600.0, |_, _| true).unwrap();
+    assert_eq!(sim.events().len(), 1, "{:?}", sim.events());
+    let fired = sim.events()[0].0;
+    assert!((240.0..360.0).contains(&fired));
+    let strengths: Vec<f64> = sim
+        .bonds()
+        .bonds()
+        .iter()
+        .map(|b| b.strength.shear)
+        .collect();
+    assert!(strengths.contains(&4e5), "the old magma keeps its bonds");
+    assert!(
+        strengths.contains(&4e7),
+        "new magma bonds at 40 MPa: {strengths:?}"
+    );
 }

@@ -100,3 +100,49 @@ proptest! {
         let _ = Scene::from_toml(&text);
     }
 }
+
+#[test]
+fn the_solidus_pressure_can_come_from_a_temperature() {
+    let text = quick_text().replace("solidus_pressure = 400000.0", "temperature = 1200.0");
+    let scene = Scene::from_toml(&text).unwrap();
+    let p = scene.solidus_pressure().unwrap();
+    let t = dome_sim::phase::MeltingCurve::SOLIDUS
+        .temperature(p)
+        .unwrap();
+    assert!((t - 1200.0).abs() < 1e-6, "{p} Pa gives {t} K");
+    // Both, or a temperature the solidus never reaches there, are refused.
+    let both = quick_text().replace(
+        "solidus_pressure = 400000.0",
+        "solidus_pressure = 400000.0\ntemperature = 1200.0",
+    );
+    assert_eq!(field_of(Scene::from_toml(&both).unwrap_err()), "phase");
+    let cold = quick_text().replace("solidus_pressure = 400000.0", "temperature = 500.0");
+    assert_eq!(
+        field_of(Scene::from_toml(&cold).unwrap_err()),
+        "phase.temperature"
+    );
+}
+
+#[test]
+fn a_strength_change_needs_exactly_one_trigger() {
+    let add = |change: &str| {
+        quick_text().replace(
+            "[particles]",
+            &format!("[[bonds.schedule]]\n{change}\n\n[particles]"),
+        )
+    };
+    assert!(Scene::from_toml(&add("radius_2d_above = 105.0\nshear_strength = 4e7")).is_ok());
+    assert_eq!(
+        field_of(
+            Scene::from_toml(&add(
+                "radius_2d_above = 105.0\ntime_after = 5.0\nshear_strength = 4e7"
+            ))
+            .unwrap_err()
+        ),
+        "bonds.schedule"
+    );
+    assert_eq!(
+        field_of(Scene::from_toml(&add("time_after = 5.0\nshear_strength = -1.0")).unwrap_err()),
+        "bonds.schedule.shear_strength"
+    );
+}
