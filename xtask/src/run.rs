@@ -80,7 +80,9 @@ pub fn run(args: &Args) -> Result<()> {
     let wall = started.elapsed().as_secs_f64();
     output::write_time_series(&out.join("time_series.csv"), sim.records())
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    output::write_snapshot(&out.join("dome.svg"), &sim).map_err(|e| anyhow::anyhow!("{e}"))?;
+    for picture in ["dome.svg", "dome.png"] {
+        output::write_snapshot(&out.join(picture), &sim).map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
     if let Some(r) = sim.records().last() {
         println!(
             "scene {}: t = {:.0} s in {wall:.1} s wall, {} steps",

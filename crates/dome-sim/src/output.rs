@@ -19,12 +19,14 @@ pub fn write_time_series(
     Ok(())
 }
 
-/// Draw the disks above the conduit's upper part, core red and talus
-/// yellow (as in the paper), with the floor and conduit walls, as SVG.
+/// Draw the dome, core red and talus yellow (as in the paper), with the
+/// floor and conduit walls: SVG if `path` ends in `.svg`, PNG otherwise.
 pub fn write_snapshot(path: &Path, sim: &Simulation) -> Result<(), Box<dyn std::error::Error>> {
     let g = sim.scene().geometry;
-    let bodies = sim.engine().particles().bodies();
-    let top = bodies
+    let top = sim
+        .engine()
+        .particles()
+        .bodies()
         .iter()
         .map(|b| b.position.y + b.radius)
         .fold(10.0f64, f64::max);
@@ -34,12 +36,51 @@ pub fn write_snapshot(path: &Path, sim: &Simulation) -> Result<(), Box<dyn std::
         (1.2 * top).max(20.0),
     );
     let width = 1200u32;
-    let height = ((width as f64) * (y1 - y0) / (x1 - x0)).clamp(200.0, 1200.0) as u32;
-    let root = SVGBackend::new(path, (width, height + 60)).into_drawing_area();
+    let height = ((width as f64) * (y1 - y0) / (x1 - x0)).clamp(200.0, 1200.0) as u32 + 60;
+    let frame = Frame {
+        x0,
+        x1,
+        y0,
+        y1,
+        width,
+    };
+    if path.extension().is_some_and(|e| e == "svg") {
+        draw(
+            SVGBackend::new(path, (width, height)).into_drawing_area(),
+            sim,
+            &frame,
+        )
+    } else {
+        draw(
+            BitMapBackend::new(path, (width, height)).into_drawing_area(),
+            sim,
+            &frame,
+        )
+    }
+}
+
+/// The drawn window (m) and the picture's width (px).
+struct Frame {
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+    width: u32,
+}
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    sim: &Simulation,
+    f: &Frame,
+) -> Result<(), Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let g = sim.scene().geometry;
+    let bodies = sim.engine().particles().bodies();
     root.fill(&WHITE)?;
-    let r = sim.records().last();
     let caption =
-        match r {
+        match sim.records().last() {
             Some(r) => {
                 format!(
             "{}: t = {:.0} s, H = {:.1} m, R_2D = {:.1} m, core {} (red), talus {} (yellow)",
@@ -53,14 +94,14 @@ pub fn write_snapshot(path: &Path, sim: &Simulation) -> Result<(), Box<dyn std::
         .margin(10)
         .x_label_area_size(30)
         .y_label_area_size(40)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
+        .build_cartesian_2d(f.x0..f.x1, f.y0..f.y1)?;
     chart
         .configure_mesh()
         .x_desc("x (m)")
         .y_desc("y (m)")
         .draw()?;
-    let scale = (width as f64 - 60.0) / (x1 - x0);
-    chart.draw_series(bodies.iter().filter(|b| b.position.y > y0).map(|b| {
+    let scale = (f.width as f64 - 60.0) / (f.x1 - f.x0);
+    chart.draw_series(bodies.iter().filter(|b| b.position.y > f.y0).map(|b| {
         let colour = if b.material == CORE {
             RGBColor(200, 30, 30)
         } else {
@@ -74,8 +115,8 @@ pub fn write_snapshot(path: &Path, sim: &Simulation) -> Result<(), Box<dyn std::
     }))?;
     let half = 0.5 * g.conduit_width;
     for wall in [
-        vec![(x0, 0.0), (-half, 0.0), (-half, y0)],
-        vec![(half, y0), (half, 0.0), (x1, 0.0)],
+        vec![(f.x0, 0.0), (-half, 0.0), (-half, f.y0)],
+        vec![(half, f.y0), (half, 0.0), (f.x1, 0.0)],
     ] {
         chart.draw_series(LineSeries::new(wall, BLACK.stroke_width(2)))?;
     }
