@@ -52,6 +52,10 @@ pub fn run(args: &Args) -> Result<()> {
     let checkpoint = out.join("checkpoint.bin");
     let mut next_checkpoint = sim.time() + args.checkpoint_every;
     let mut saved: Result<(), dome_sim::SimError> = Ok(());
+    let vtk = out.join("vtk");
+    std::fs::create_dir_all(&vtk)?;
+    let mut frames: Vec<(f64, String)> = Vec::new();
+    let mut written: Result<(), String> = Ok(());
     let bar = ProgressBar::new(duration.ceil() as u64);
     bar.set_style(ProgressStyle::with_template(
         "{bar:40} {pos}/{len} s simulated  {msg}  ETA {eta}",
@@ -67,6 +71,12 @@ pub fn run(args: &Args) -> Result<()> {
             r.height,
             r.radius_2d
         ));
+        let name = format!("dome_{:06}.vtu", frames.len());
+        if let Err(e) = output::write_vtu(&vtk.join(&name), sim) {
+            written = Err(e.to_string());
+            return false;
+        }
+        frames.push((r.time, format!("vtk/{name}")));
         if args.checkpoint_every > 0.0 && r.time >= next_checkpoint {
             next_checkpoint += args.checkpoint_every;
             saved = sim.save_checkpoint(&checkpoint);
@@ -75,6 +85,8 @@ pub fn run(args: &Args) -> Result<()> {
         true
     })?;
     saved?;
+    written.map_err(|e| anyhow::anyhow!("writing VTK: {e}"))?;
+    output::write_pvd(&out.join("dome.pvd"), &frames).map_err(|e| anyhow::anyhow!("{e}"))?;
     sim.save_checkpoint(&checkpoint)?;
     bar.finish();
     let wall = started.elapsed().as_secs_f64();

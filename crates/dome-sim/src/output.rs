@@ -123,3 +123,77 @@ where
     root.present()?;
     Ok(())
 }
+
+/// Write the disks as a VTK XML unstructured grid (`.vtu`, for ParaView):
+/// one vertex per disk at `(x, y, 0)`, with point data `radius` (m),
+/// `state` (0 core, 1 talus), `velocity` (m/s, half-step) and `id`.
+pub fn write_vtu(path: &Path, sim: &Simulation) -> Result<(), Box<dyn std::error::Error>> {
+    use vtkio::model::{
+        Attribute, Attributes, ByteOrder, CellType, Cells, DataSet, UnstructuredGridPiece, Version,
+        VertexNumbers, Vtk,
+    };
+    let p = sim.engine().particles();
+    let bodies = p.bodies();
+    let n = bodies.len() as u64;
+    let points: Vec<f64> = bodies
+        .iter()
+        .flat_map(|b| [b.position.x, b.position.y, 0.0])
+        .collect();
+    let piece = UnstructuredGridPiece {
+        points: points.into(),
+        cells: Cells {
+            cell_verts: VertexNumbers::XML {
+                connectivity: (0..n).collect(),
+                offsets: (1..=n).collect(),
+            },
+            types: vec![CellType::Vertex; bodies.len()],
+        },
+        data: Attributes {
+            point: vec![
+                Attribute::scalars("radius", 1)
+                    .with_data(bodies.iter().map(|b| b.radius).collect::<Vec<f64>>()),
+                Attribute::scalars("state", 1).with_data(
+                    bodies
+                        .iter()
+                        .map(|b| i32::from(b.material != CORE))
+                        .collect::<Vec<i32>>(),
+                ),
+                Attribute::vectors("velocity").with_data(
+                    bodies
+                        .iter()
+                        .flat_map(|b| [b.velocity.x, b.velocity.y, 0.0])
+                        .collect::<Vec<f64>>(),
+                ),
+                Attribute::scalars("id", 1).with_data(p.id().to_vec()),
+            ],
+            cell: Vec::new(),
+        },
+    };
+    Vtk {
+        version: Version::new(),
+        title: sim.scene().name.clone(),
+        byte_order: ByteOrder::LittleEndian,
+        data: DataSet::inline(piece),
+        file_path: None,
+    }
+    .export(path)?;
+    Ok(())
+}
+
+/// Write a ParaView collection (`.pvd`) of `.vtu` files: `(time s, file
+/// name relative to the collection)`.
+pub fn write_pvd(path: &Path, entries: &[(f64, String)]) -> Result<(), Box<dyn std::error::Error>> {
+    use std::fmt::Write as _;
+    let mut xml = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n",
+    );
+    for (time, file) in entries {
+        writeln!(
+            xml,
+            "    <DataSet timestep=\"{time:.17e}\" part=\"0\" file=\"{file}\"/>"
+        )?;
+    }
+    xml.push_str("  </Collection>\n</VTKFile>\n");
+    std::fs::write(path, xml)?;
+    Ok(())
+}
