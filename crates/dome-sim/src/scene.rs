@@ -166,13 +166,38 @@ impl Scene {
     pub fn builtin(name: &str) -> Result<Self, SceneError> {
         let text = match name {
             "quick" => include_str!("../scenes/quick.toml"),
+            "fig6_endogenous" => include_str!("../scenes/fig6_endogenous.toml"),
+            "fig6_pelean" => include_str!("../scenes/fig6_pelean.toml"),
+            "fig9_s4.8" => include_str!("../scenes/fig9_s4.8.toml"),
+            "fig9_s3.425" => include_str!("../scenes/fig9_s3.425.toml"),
+            "fig9_s1.96" => include_str!("../scenes/fig9_s1.96.toml"),
+            "fig10_tau0.2" => include_str!("../scenes/fig10_tau0.2.toml"),
+            "fig10_tau0.6" => include_str!("../scenes/fig10_tau0.6.toml"),
+            "fig10_tau0.9" => include_str!("../scenes/fig10_tau0.9.toml"),
+            "fig12_radius" => include_str!("../scenes/fig12_radius.toml"),
+            "shv_0.6" => include_str!("../scenes/shv_0.6.toml"),
+            "shv_0.9" => include_str!("../scenes/shv_0.9.toml"),
             other => return Err(SceneError::UnknownScene(other.to_string())),
         };
         Self::from_toml(text)
     }
 
-    /// Names of the built-in scenes.
-    pub const BUILTIN: &'static [&'static str] = &["quick"];
+    /// Names of the built-in scenes: `quick` for tests and the README, and
+    /// one per experiment of MODEL.md §9.
+    pub const BUILTIN: &'static [&'static str] = &[
+        "quick",
+        "fig6_endogenous",
+        "fig6_pelean",
+        "fig9_s4.8",
+        "fig9_s3.425",
+        "fig9_s1.96",
+        "fig10_tau0.2",
+        "fig10_tau0.6",
+        "fig10_tau0.9",
+        "fig12_radius",
+        "shv_0.6",
+        "shv_0.9",
+    ];
 
     /// The solidus pressure (Pa) the phase rule uses: given, or from the
     /// temperature through the Melnik–Sparks solidus.

@@ -146,3 +146,18 @@ fn a_strength_change_needs_exactly_one_trigger() {
         "bonds.schedule.shear_strength"
     );
 }
+
+#[test]
+fn every_built_in_scene_parses_builds_and_steps() {
+    for &name in Scene::BUILTIN {
+        let scene = Scene::builtin(name).unwrap();
+        assert_eq!(scene.name, name);
+        let again = Scene::from_toml(&scene.to_toml().unwrap()).unwrap();
+        assert_eq!(scene, again, "{name} round trip");
+        let mut sim = dome_sim::Simulation::new(scene).unwrap();
+        for _ in 0..20 {
+            sim.step().unwrap();
+        }
+        assert!(sim.erupted_volume() > 0.0, "{name}");
+    }
+}
