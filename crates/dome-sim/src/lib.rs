@@ -7,10 +7,11 @@
 //! and pictures. It also re-exports the layer crates and the math stack, so
 //! that a user depends on one crate.
 //!
-//! This is the first cut of the facade (issue 5): one built-in scene
-//! (`quick`), a piston feed, the phase rule, CSV and SVG outputs, and
-//! checkpoints that resume bit-identically. VTK, PNG and the paper's
-//! experiments come next.
+//! This is the first cut of the facade (issue 5): built-in scenes (`quick`,
+//! and one per experiment of the paper: [`Scene::BUILTIN`]), a piston feed,
+//! the phase rule, bond-strength schedules, CSV, SVG, PNG and VTK outputs,
+//! and checkpoints that resume bit-identically. Figures against the paper
+//! and the validation report come next.
 //!
 //! ```
 //! use dome_sim::metrics::{apparent_yield_strength, G};
