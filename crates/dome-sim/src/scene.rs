@@ -129,6 +129,11 @@ pub struct PhaseSettings {
     pub temperature: Option<f64>,
     /// Steps between checks.
     pub interval: u64,
+    /// Checks over which each particle's pressure is averaged (an
+    /// exponential mean, weight `1/n`); the pressure is also averaged over
+    /// the particle and the disks it touches. Default 20.
+    #[serde(default = "default_smoothing")]
+    pub smoothing_checks: u32,
 }
 
 /// Duration, step, acceleration and outputs.
@@ -334,6 +339,13 @@ impl Scene {
                 }
             }
         }
+        if self.phase.smoothing_checks == 0 {
+            return Err(SceneError::InvalidValue {
+                field: "phase.smoothing_checks",
+                value: 0.0,
+                allowed: ">= 1 (1: no time averaging)",
+            });
+        }
         if self.phase.interval == 0 {
             return Err(SceneError::InvalidValue {
                 field: "phase.interval",
@@ -370,6 +382,10 @@ impl Scene {
         }
         Ok(())
     }
+}
+
+fn default_smoothing() -> u32 {
+    20
 }
 
 fn positive(field: &'static str, value: f64) -> Result<(), SceneError> {

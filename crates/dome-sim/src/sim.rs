@@ -87,6 +87,9 @@ pub struct Simulation {
     schedule_done: Vec<bool>,
     /// What happened when: `(time, description)`.
     events: Vec<(f64, String)>,
+    /// Smoothed largest compressive stress per particle (Pa), for the
+    /// phase rule.
+    pressure_mean: Vec<f64>,
 }
 
 impl Simulation {
@@ -163,6 +166,7 @@ impl Simulation {
                 .map_err(|e| SimError::Phase(e.to_string()))?,
             schedule_done: vec![false; scene.bonds.schedule.len()],
             events: Vec::new(),
+            pressure_mean: Vec::new(),
             piston: Vec::new(),
             piston_y: -depth,
             travel: 0.0,
@@ -378,18 +382,44 @@ impl Simulation {
         let Some(stress) = self.engine.particle_stress_with(&self.bonds) else {
             return Ok(());
         };
-        let turn: Vec<usize> = self
-            .engine
-            .particles()
-            .bodies()
+        let p = self.engine.particles();
+        let bodies = p.bodies();
+        let n = bodies.len();
+        // One particle's contact stress is a poor sample of the stress
+        // field: in a packing, a weakly loaded disk sits beside a force
+        // chain. Average over the disk and the disks it touches or is
+        // bonded to (a measurement circle one ring wide), volume-weighted.
+        let volume: Vec<f64> = bodies.iter().map(|b| b.radius * b.radius).collect();
+        let pressure: Vec<f64> = stress.iter().map(max_compressive_stress).collect();
+        let mut sum: Vec<f64> = (0..n).map(|i| volume[i] * pressure[i]).collect();
+        let mut weight = volume.clone();
+        for (i, j) in self.engine.neighbour_pairs() {
+            let (a, b) = (&bodies[i], &bodies[j]);
+            if (b.position - a.position).length() <= a.radius + b.radius {
+                sum[i] += volume[j] * pressure[j];
+                weight[i] += volume[j];
+                sum[j] += volume[i] * pressure[i];
+                weight[j] += volume[i];
+            }
+        }
+        // And over time: an exponential mean over `smoothing_checks` checks,
+        // so that a moment's unloading does not turn magma to rock for good.
+        let alpha = 1.0 / f64::from(self.scene.phase.smoothing_checks.max(1));
+        for i in 0..n {
+            let local = sum[i] / weight[i];
+            match self.pressure_mean.get_mut(i) {
+                Some(m) => *m += alpha * (local - *m),
+                None => self.pressure_mean.push(local),
+            }
+        }
+        let turn: Vec<usize> = bodies
             .iter()
-            .zip(&stress)
             .enumerate()
-            .filter(|(_, (b, s))| {
+            .filter(|(i, b)| {
                 b.material == CORE
                     && b.position.y > b.radius
                     && !b.fixity.translation
-                    && max_compressive_stress(s) <= self.rule.solidus_pressure
+                    && self.pressure_mean[*i] <= self.rule.solidus_pressure
             })
             .map(|(i, _)| i)
             .collect();
@@ -448,7 +478,9 @@ impl Simulation {
             floor: 0.0,
             axis: 0.0,
             bin: 2.0 * self.scene.particles.radius,
-            gap_bins: 2,
+            // Talus blocks that rolled more than four disk diameters past the
+            // toe are not part of the dome; closer ones are its apron.
+            gap_bins: 4,
         };
         let t = self.scene.thickness();
         let m = if disks.is_empty() {
