@@ -20,7 +20,8 @@ pub struct Args {
     /// simulated seconds (0: only at the end).
     #[arg(long, default_value_t = 0.0)]
     checkpoint_every: f64,
-    /// Resume from a checkpoint file instead of starting the scene.
+    /// Resume from a checkpoint file instead of starting the scene (the
+    /// VTK frames and `dome.pvd` then start again from the resume).
     #[arg(long)]
     resume: Option<PathBuf>,
 }
@@ -61,13 +62,14 @@ pub fn run(args: &Args) -> Result<()> {
         "{bar:40} {pos}/{len} s simulated  {msg}  ETA {eta}",
     )?);
     let started = Instant::now();
+    let first_step = sim.engine().steps();
     sim.run_until(duration, |sim, r| {
         let wall = started.elapsed().as_secs_f64().max(1e-9);
         bar.set_position(r.time as u64);
         bar.set_message(format!(
             "{} disks, {:.0} steps/s, H {:.1} m, R_2D {:.1} m",
             sim.engine().particles().len(),
-            r.step as f64 / wall,
+            (r.step - first_step) as f64 / wall,
             r.height,
             r.radius_2d
         ));
