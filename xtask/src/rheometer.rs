@@ -64,9 +64,6 @@ pub struct Args {
     /// lab frame, which a shear flow is not at rest in).
     #[arg(long, default_value_t = 0.0)]
     local_damping: f64,
-    /// Normal stress held on the top wall (Pa); 0: walls at a fixed gap, ends free.
-    #[arg(long, default_value_t = 0.0)]
-    pressure: f64,
     /// Reach of a core parcel over the radius: bonds let go past it, the
     /// viscous element acts within it.
     #[arg(long, default_value_t = 0.3)]
@@ -191,7 +188,6 @@ fn cell(args: &Args, bond: BondLaw, paper_viscosity: Option<f64>) -> ShearCell {
     cell.seed = args.seed;
     cell.contact.normal_stiffness = args.modulus * cell.thickness / 2.0;
     cell.contact.shear_stiffness = cell.contact.normal_stiffness;
-    cell.confining_pressure = args.pressure;
     cell.reforming = Reforming {
         interval: 10,
         max_gap_ratio: args.form_gap,

@@ -17,7 +17,7 @@
 use dome_contact::glam::DVec2;
 use dome_contact::{
     ContactError, ContactLaw, ContactModel, Engine, EngineConfig, Fixity, ParticleSpec, StepError,
-    TimeStep, Wall,
+    TimeStep,
 };
 use serde::{Deserialize, Serialize};
 
@@ -80,11 +80,6 @@ pub struct ShearCell {
     pub paper_viscosity: Option<f64>,
     /// The density (kg/m³); `None`: chosen for the target inertial number.
     pub density: Option<f64>,
-    /// Normal stress held on the top wall by a servo (Pa), with end walls
-    /// enclosing the block; 0 (the default): walls at a fixed gap, ends
-    /// free. The enclosed variant kept the sample dense but slipped at the
-    /// top wall in our runs (docs/bonds.md).
-    pub confining_pressure: f64,
     /// Shear strain run before measuring.
     pub settle_strain: f64,
     /// Shear strain over which stress and rate are averaged.
@@ -126,7 +121,6 @@ impl ShearCell {
             time_step: TimeStep::Fraction(0.5),
             paper_viscosity: None,
             density: None,
-            confining_pressure: 0.0,
             settle_strain: 3.0,
             measure_strain: 1.0,
         }
@@ -236,7 +230,6 @@ impl ShearCell {
         }
         let run = CellRun {
             walls,
-            wall_vy: 0.0,
             initial_bonds: bonds.len(),
             engine,
             bonds,
@@ -372,21 +365,6 @@ impl ShearCell {
                 rows.push(wall);
             }
         }
-        // End walls: the block is enclosed, as in a rheometer's cup. They
-        // stop short of the wall rows (whose disks must not touch them), by
-        // less than any disk is wide.
-        let reach = self.radius * (1.0 + self.polydispersity) + 0.01 * self.radius;
-        let right = (self.columns as f64 - 0.5) * spacing + reach;
-        for x in [-reach, right] {
-            if self.confining_pressure == 0.0 {
-                break;
-            }
-            let (y0, y1) = (
-                reach + 0.01 * self.radius,
-                height - reach - 0.01 * self.radius,
-            );
-            engine.add_wall(Wall::segment(DVec2::new(x, y0), DVec2::new(x, y1), 0))?;
-        }
         engine.run(400)?;
         for i in 0..engine.particles().len() {
             engine.particles_mut().set_velocity(i, DVec2::ZERO)?;
@@ -407,7 +385,6 @@ enum WallRow {
 /// A built cell.
 struct CellRun {
     walls: Vec<WallRow>,
-    wall_vy: f64,
     engine: Engine,
     bonds: BondSet,
     height: f64,
@@ -431,22 +408,20 @@ impl CellRun {
         let every = (measure / samples).max(1);
         let start_time = self.engine.time();
         let centre = 0.5 * self.length;
-        let speed = rate * self.height;
         for _ in 0..settle {
             self.engine.step_with(&mut self.bonds)?;
-            self.servo(cell, speed)?;
         }
         let (mut stress_sum, mut rate_sum, mut n_sum) = (0.0, 0.0, 0usize);
         let mut bond_history = Vec::new();
         let mut yielded_sum = 0.0;
         for s in 0..measure {
             self.engine.step_with(&mut self.bonds)?;
-            let Some(force) = self.servo(cell, speed)? else {
-                continue;
-            };
             if s % every != 0 {
                 continue;
             }
+            let Some((force, _)) = self.engine.forces() else {
+                continue;
+            };
             let elapsed = self.engine.time() - start_time;
             let shift = 0.5 * rate * self.height * elapsed;
             // Wall particles over the middle half of the block.
@@ -496,45 +471,6 @@ impl CellRun {
             plastic_viscosity: self.bonds.law().plastic_viscosity(dt),
             shear_stiffness: self.bonds.law().shear_stiffness,
         })
-    }
-}
-
-impl CellRun {
-    /// Move the top wall as a damped rigid body under the confining
-    /// pressure and the sample's push; its x-speed stays imposed. Returns
-    /// the forces of the step.
-    fn servo(
-        &mut self,
-        cell: &ShearCell,
-        speed: f64,
-    ) -> Result<Option<Vec<DVec2>>, RheometerError> {
-        let Some((force, _)) = self.engine.forces() else {
-            return Ok(None);
-        };
-        let dt = self.engine.time_step().unwrap_or(0.0);
-        let (mut push, mut mass) = (0.0, 0.0);
-        for (i, w) in self.walls.iter().enumerate() {
-            if *w == WallRow::Top {
-                push += force[i].y;
-                mass += self.engine.particles().mass()[i];
-            }
-        }
-        if cell.confining_pressure == 0.0 {
-            return Ok(Some(force));
-        }
-        let load = cell.confining_pressure * self.length * cell.thickness;
-        let mut accel = (push - load) / mass;
-        // PFC local damping, as on the disks.
-        accel -= cell.local_damping * accel.abs() * self.wall_vy.signum();
-        self.wall_vy += dt * accel;
-        for (i, w) in self.walls.iter().enumerate() {
-            if *w == WallRow::Top {
-                self.engine
-                    .particles_mut()
-                    .set_velocity(i, DVec2::new(0.5 * speed, self.wall_vy))?;
-            }
-        }
-        Ok(Some(force))
     }
 }
 

@@ -253,13 +253,7 @@ fn bonded_shear_is_bit_identical_on_1_and_2_threads() {
 fn the_rate_mode_cell_is_a_yield_stress_fluid_whose_stress_grows_with_rate() {
     let (tau, eta) = (4e5, 1e9);
     let cell = ShearCell::paper_core(rate_law(tau, eta, 1.5));
-    let rates = dome_bond::rheometer::rates_for_bingham_numbers(tau, eta, 10.0, 0.1, 3);
-    let points = dome_bond::rheometer::sweep(&cell, &rates).unwrap();
-    let pairs: Vec<(f64, f64)> = points
-        .iter()
-        .map(|p| (p.imposed_rate, p.shear_stress))
-        .collect();
-    let fit = dome_bond::rheometer::fit_bingham(&pairs).unwrap();
+    let (pairs, fit) = sweep_and_fit(&cell, tau, eta, 3);
     assert!(
         fit.yield_stress > 0.3 * tau && fit.yield_stress < tau,
         "{fit:?}"
@@ -284,13 +278,7 @@ fn rate_mode_reproduces_a_prescribed_bingham_law_within_15_percent() {
         viscosity_factor: 0.106,
     };
     let cell = ShearCell::paper_core(calibration.rate_law(tau, eta, 1.5));
-    let rates = dome_bond::rheometer::rates_for_bingham_numbers(tau, eta, 10.0, 0.1, 5);
-    let points = dome_bond::rheometer::sweep(&cell, &rates).unwrap();
-    let pairs: Vec<(f64, f64)> = points
-        .iter()
-        .map(|p| (p.imposed_rate, p.shear_stress))
-        .collect();
-    let fit = dome_bond::rheometer::fit_bingham(&pairs).unwrap();
+    let (_, fit) = sweep_and_fit(&cell, tau, eta, 5);
     assert!((fit.yield_stress / tau - 1.0).abs() < 0.15, "{fit:?}");
     assert!((fit.viscosity / eta - 1.0).abs() < 0.15, "{fit:?}");
 }
@@ -308,4 +296,22 @@ fn below_the_static_yield_the_cell_creeps_100_times_slower_than_above_it() {
     let above = cell.creep(1.5e6, 1e-4, 1.0).unwrap();
     assert!(below.abs() < 1e-6, "creep below: {below}");
     assert!(above > 100.0 * 1e-6, "flow above: {above}");
+}
+
+/// Sweep the cell over Bingham numbers 10 … 0.1 of `(tau, eta)` in
+/// `points` rates; the `(imposed rate, wall stress)` pairs and their fit.
+fn sweep_and_fit(
+    cell: &ShearCell,
+    tau: f64,
+    eta: f64,
+    points: usize,
+) -> (Vec<(f64, f64)>, dome_bond::rheometer::BinghamFit) {
+    let rates = dome_bond::rheometer::rates_for_bingham_numbers(tau, eta, 10.0, 0.1, points);
+    let pairs: Vec<(f64, f64)> = dome_bond::rheometer::sweep(cell, &rates)
+        .unwrap()
+        .iter()
+        .map(|p| (p.imposed_rate, p.shear_stress))
+        .collect();
+    let fit = dome_bond::rheometer::fit_bingham(&pairs).unwrap();
+    (pairs, fit)
 }

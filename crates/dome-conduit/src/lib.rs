@@ -486,6 +486,18 @@ pub enum RadiusDistribution {
     },
 }
 
+/// The next number in `[0, 1)` from a splitmix64 stream (Steele, Lea &
+/// Flood 2014): a fixed, documented generator, so that seeded radii repeat
+/// on every platform.
+pub fn unit_random(state: &mut u64) -> f64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
 /// Which particles enter the conduit, and when: particle `k` is due when
 /// the cumulative volume of particles `0..=k` reaches `φ V(t)`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -550,19 +562,19 @@ impl FeedingPlan {
         match self.radii {
             RadiusDistribution::Uniform { radius } => radius,
             RadiusDistribution::Range { min, max, .. } => {
-                // splitmix64: a fixed, documented generator, so plans repeat.
-                self.rng = self.rng.wrapping_add(0x9E37_79B9_7F4A_7C15);
-                let mut z = self.rng;
-                z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-                z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-                z ^= z >> 31;
-                let u = (z >> 11) as f64 / (1u64 << 53) as f64;
-                min + u * (max - min)
+                min + unit_random(&mut self.rng) * (max - min)
             }
         }
     }
 
     fn extend_to(&mut self, k: usize) {
+        if self.drawn.is_empty() {
+            // The cache and the generator are not stored: a deserialised
+            // plan draws its radii again from the seed.
+            if let RadiusDistribution::Range { seed, .. } = self.radii {
+                self.rng = seed;
+            }
+        }
         while self.drawn.len() <= k {
             let r = self.draw();
             let v = std::f64::consts::PI * r * r * self.thickness;
@@ -607,6 +619,28 @@ impl FeedingPlan {
     pub fn entry_time(&mut self, k: usize) -> Option<f64> {
         let v = self.particle_volume(k + 1) / self.packing_fraction;
         self.history.time_for_volume(v).ok()
+    }
+}
+
+#[cfg(test)]
+mod plan_serde_tests {
+    use super::*;
+
+    #[test]
+    fn a_deserialised_plan_draws_the_same_radii() {
+        let radii = RadiusDistribution::Range {
+            min: 1.0,
+            max: 2.0,
+            seed: 42,
+        };
+        let mut plan =
+            FeedingPlan::new(FlowHistory::constant(5.0).unwrap(), 0.8, 23.56, radii).unwrap();
+        let first: Vec<f64> = (0..8).map(|k| plan.radius(k)).collect();
+        let text = serde_json::to_string(&plan).unwrap();
+        let mut back: FeedingPlan = serde_json::from_str(&text).unwrap();
+        let again: Vec<f64> = (0..8).map(|k| back.radius(k)).collect();
+        assert_eq!(first, again);
+        assert_eq!(plan.radius(20), back.radius(20));
     }
 }
 

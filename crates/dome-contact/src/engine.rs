@@ -1401,6 +1401,31 @@ impl Engine {
         Some((force, torque))
     }
 
+    /// The area-weighted mean of a per-particle quantity over each disk and
+    /// the disks it touches now (weights `R²`): a measurement circle one
+    /// ring wide, for fields a single disk samples poorly (in a packing a
+    /// weakly loaded disk sits beside a force chain). `None` if `values`
+    /// does not have one entry per particle.
+    pub fn touching_average(&self, values: &[f64]) -> Option<Vec<f64>> {
+        let bodies = &self.particles.body;
+        if values.len() != bodies.len() {
+            return None;
+        }
+        let weight: Vec<f64> = bodies.iter().map(|b| b.radius * b.radius).collect();
+        let mut sum: Vec<f64> = weight.iter().zip(values).map(|(w, v)| w * v).collect();
+        let mut total = weight.clone();
+        for (i, j) in self.neighbour_pairs() {
+            let (a, b) = (&bodies[i], &bodies[j]);
+            if (b.position - a.position).length() <= a.radius + b.radius {
+                sum[i] += weight[j] * values[j];
+                total[i] += weight[j];
+                sum[j] += weight[i] * values[i];
+                total[j] += weight[i];
+            }
+        }
+        Some(sum.iter().zip(&total).map(|(s, t)| s / t).collect())
+    }
+
     /// Per-particle stress tensor from its contacts, `σ = (1/V) Σ_c x_c ⊗ f_c`
     /// (Pa), with `x_c` the contact point relative to the centre (at the
     /// radius along the normal), `f_c` the contact force on the particle and

@@ -407,3 +407,30 @@ fn a_phase_change_that_would_make_the_step_unstable_is_refused() {
     e.set_material(1, 1).unwrap();
     e.step().unwrap();
 }
+
+#[test]
+fn touching_average_weights_a_disk_and_the_disks_it_touches() {
+    use dome_contact::glam::DVec2;
+    use dome_contact::{ContactLaw, ContactModel, Engine, EngineConfig, ParticleSpec};
+    let mut e = Engine::new(
+        EngineConfig::default(),
+        ContactModel::uniform(ContactLaw::default()).unwrap(),
+    )
+    .unwrap();
+    // Radii 1 and 2 touching; radius 1 far away.
+    e.add_particle(ParticleSpec::new(DVec2::ZERO, 1.0, 2500.0))
+        .unwrap();
+    e.add_particle(ParticleSpec::new(DVec2::new(3.0, 0.0), 2.0, 2500.0))
+        .unwrap();
+    e.add_particle(ParticleSpec::new(DVec2::new(20.0, 0.0), 1.0, 2500.0))
+        .unwrap();
+    e.update_neighbours();
+    let avg = e.touching_average(&[10.0, 20.0, 30.0]).unwrap();
+    // (1·10 + 4·20)/5 for both touching disks; the lone one keeps its own.
+    assert!(
+        (avg[0] - 18.0).abs() < 1e-12 && (avg[1] - 18.0).abs() < 1e-12,
+        "{avg:?}"
+    );
+    assert_eq!(avg[2], 30.0);
+    assert!(e.touching_average(&[1.0]).is_none());
+}

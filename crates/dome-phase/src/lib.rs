@@ -324,9 +324,57 @@ impl PhaseRule {
     }
 }
 
+/// A running exponential mean of each particle's pressure (Pa) over the
+/// rule's checks, `m ← m + (p − m)/n`, so that a moment's unloading does not
+/// turn magma to rock for good (the rule is one way). A particle's first
+/// value starts its mean; particles are appended, never renumbered.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PressureMean {
+    weight: f64,
+    mean: Vec<f64>,
+}
+
+impl PressureMean {
+    /// A mean over about `checks` checks (≥ 1; 1: no averaging).
+    pub fn new(checks: u32) -> Self {
+        Self {
+            weight: 1.0 / f64::from(checks.max(1)),
+            mean: Vec::new(),
+        }
+    }
+
+    /// Fold in this check's pressures, one per particle.
+    pub fn update(&mut self, pressure: &[f64]) {
+        for (i, &p) in pressure.iter().enumerate() {
+            match self.mean.get_mut(i) {
+                Some(m) => *m += self.weight * (p - *m),
+                None => self.mean.push(p),
+            }
+        }
+    }
+
+    /// The means (Pa), per particle.
+    pub fn mean(&self) -> &[f64] {
+        &self.mean
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pressure_mean_starts_at_the_first_value_and_relaxes_by_one_nth() {
+        let mut m = PressureMean::new(4);
+        m.update(&[8.0]);
+        assert_eq!(m.mean(), &[8.0]);
+        m.update(&[0.0, 2.0]);
+        assert_eq!(m.mean(), &[6.0, 2.0]);
+        let mut once = PressureMean::new(1);
+        once.update(&[5.0]);
+        once.update(&[1.0]);
+        assert_eq!(once.mean(), &[1.0]);
+    }
     use proptest::prelude::*;
 
     #[test]

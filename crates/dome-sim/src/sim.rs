@@ -6,7 +6,7 @@ use dome_contact::{
     ContactLaw, ContactModel, Engine, EngineConfig, Fixity, ParticleSpec, TimeStep, Wall,
 };
 use dome_metrics::{apparent_yield_strength, measure, Disk, MeasureSettings, G};
-use dome_phase::{max_compressive_stress, PhaseRule};
+use dome_phase::{max_compressive_stress, PhaseRule, PressureMean};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
@@ -87,9 +87,8 @@ pub struct Simulation {
     schedule_done: Vec<bool>,
     /// What happened when: `(time, description)`.
     events: Vec<(f64, String)>,
-    /// Smoothed largest compressive stress per particle (Pa), for the
-    /// phase rule.
-    pressure_mean: Vec<f64>,
+    /// Smoothed largest compressive stress per particle, for the phase rule.
+    pressure_mean: PressureMean,
 }
 
 impl Simulation {
@@ -166,7 +165,7 @@ impl Simulation {
                 .map_err(|e| SimError::Phase(e.to_string()))?,
             schedule_done: vec![false; scene.bonds.schedule.len()],
             events: Vec::new(),
-            pressure_mean: Vec::new(),
+            pressure_mean: PressureMean::new(scene.phase.smoothing_checks),
             piston: Vec::new(),
             piston_y: -depth,
             travel: 0.0,
@@ -199,7 +198,7 @@ impl Simulation {
         let density = self.scene.materials.core.density * self.scene.run.mass_scaling;
         let mut added = Vec::with_capacity(n);
         for k in 0..n {
-            let u = (splitmix64(&mut self.rng) >> 11) as f64 / (1u64 << 53) as f64;
+            let u = dome_conduit::unit_random(&mut self.rng);
             let radius = p.radius * (1.0 + p.spread * (2.0 * u - 1.0));
             let mut spec =
                 ParticleSpec::new(DVec2::new(x0 + k as f64 * spacing, y), radius, density)
@@ -382,36 +381,14 @@ impl Simulation {
         let Some(stress) = self.engine.particle_stress_with(&self.bonds) else {
             return Ok(());
         };
-        let p = self.engine.particles();
-        let bodies = p.bodies();
-        let n = bodies.len();
-        // One particle's contact stress is a poor sample of the stress
-        // field: in a packing, a weakly loaded disk sits beside a force
-        // chain. Average over the disk and the disks it touches or is
-        // bonded to (a measurement circle one ring wide), volume-weighted.
-        let volume: Vec<f64> = bodies.iter().map(|b| b.radius * b.radius).collect();
+        // A disk's own contact stress samples the field poorly; the rule
+        // sees its pressure averaged over the disks it touches and over
+        // `smoothing_checks` checks.
         let pressure: Vec<f64> = stress.iter().map(max_compressive_stress).collect();
-        let mut sum: Vec<f64> = (0..n).map(|i| volume[i] * pressure[i]).collect();
-        let mut weight = volume.clone();
-        for (i, j) in self.engine.neighbour_pairs() {
-            let (a, b) = (&bodies[i], &bodies[j]);
-            if (b.position - a.position).length() <= a.radius + b.radius {
-                sum[i] += volume[j] * pressure[j];
-                weight[i] += volume[j];
-                sum[j] += volume[i] * pressure[i];
-                weight[j] += volume[i];
-            }
-        }
-        // And over time: an exponential mean over `smoothing_checks` checks,
-        // so that a moment's unloading does not turn magma to rock for good.
-        let alpha = 1.0 / f64::from(self.scene.phase.smoothing_checks.max(1));
-        for i in 0..n {
-            let local = sum[i] / weight[i];
-            match self.pressure_mean.get_mut(i) {
-                Some(m) => *m += alpha * (local - *m),
-                None => self.pressure_mean.push(local),
-            }
-        }
+        let local = self.engine.touching_average(&pressure).unwrap_or(pressure);
+        self.pressure_mean.update(&local);
+        let mean = self.pressure_mean.mean();
+        let bodies = self.engine.particles().bodies();
         let turn: Vec<usize> = bodies
             .iter()
             .enumerate()
@@ -419,7 +396,7 @@ impl Simulation {
                 b.material == CORE
                     && b.position.y > b.radius
                     && !b.fixity.translation
-                    && self.pressure_mean[*i] <= self.rule.solidus_pressure
+                    && mean[*i] <= self.rule.solidus_pressure
             })
             .map(|(i, _)| i)
             .collect();
@@ -544,13 +521,4 @@ mod scene_as_toml {
         let text = String::deserialize(d)?;
         Scene::from_toml(&text).map_err(serde::de::Error::custom)
     }
-}
-
-/// splitmix64: a fixed, documented generator, so scenes repeat.
-fn splitmix64(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
