@@ -51,4 +51,22 @@ pub enum SimError {
     /// The phase rule is invalid.
     #[error("phase rule: {0}")]
     Phase(String),
+    /// The quasi-static guard stopped the run: the dome's inertial number
+    /// passed `run.quasi_static.stop` (too much mass scaling or time
+    /// compression for this scene).
+    #[error(
+        "not quasi-static at t = {time} s: inertial number {inertial_number:.3e} > run.quasi_static.stop = {bound:.3e} (mass scaling {mass_scaling}, time compression {time_compression})"
+    )]
+    NotQuasiStatic {
+        /// Eruption time (s).
+        time: f64,
+        /// The dome's inertial number.
+        inertial_number: f64,
+        /// The bound it passed.
+        bound: f64,
+        /// The scene's mass scaling.
+        mass_scaling: f64,
+        /// The scene's time compression.
+        time_compression: f64,
+    },
 }

@@ -43,7 +43,7 @@ pub use dome_phase as phase;
 pub use error::{SceneError, SimError};
 pub use glam;
 pub use scene::{
-    Bonds, Geometry, Material, Materials, ParticleSizes, PhaseSettings, RunSettings, Scene,
-    StrengthChange,
+    Bonds, Geometry, Material, Materials, Mixing, ParticleSizes, PhaseSettings, QuasiStatic,
+    RunSettings, Scene, StrengthChange, StressReading,
 };
 pub use sim::{Record, Simulation, CORE, ROCK, TALUS};

@@ -57,7 +57,9 @@ pub struct Material {
     pub friction_angle: f64,
 }
 
-/// Core and talus (Table 3). Core–talus and wall contacts use the talus law.
+/// Core and talus (Table 3), and how contacts between unlike materials
+/// (core–talus, and either against the floor and conduit walls, which are
+/// rock with the talus's properties) are set.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Materials {
@@ -65,6 +67,24 @@ pub struct Materials {
     pub core: Material,
     /// Frictional carapace.
     pub talus: Material,
+    /// The law of unlike contacts. Default `talus`.
+    #[serde(default)]
+    pub mixing: Mixing,
+}
+
+/// The law of a contact between unlike materials.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mixing {
+    /// The talus's law (stiffness and friction) for every unlike contact.
+    #[default]
+    Talus,
+    /// PFC2D's rule for ball properties: the two stiffnesses in series,
+    /// `k = k₁k₂/(k₁+k₂)` with each ball's `k = E w_c`, and the smaller
+    /// friction, `μ = min(μ₁, μ₂)`. Like contacts keep Eq. 9, `E w_c / 2`,
+    /// which is this rule for two equal balls. With a frictionless core, core
+    /// slides on talus and on the floor.
+    Pfc,
 }
 
 /// The core's parallel bonds.
@@ -134,6 +154,35 @@ pub struct PhaseSettings {
     /// the particle and the disks it touches. Default 20.
     #[serde(default = "default_smoothing")]
     pub smoothing_checks: u32,
+    /// Which stress the rule compares with the solidus pressure. Default
+    /// `slab`, the true stress.
+    #[serde(default)]
+    pub stress_reading: StressReading,
+}
+
+/// The stress the phase rule reads.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StressReading {
+    /// Not a particle's stress but the overburden above it: `φ ρ g d`, with
+    /// `d` the depth of its centre below the dome's surface at its `x`, `ρ`
+    /// the core density and `φ` the dome's solid fraction (disk area over
+    /// the area under the surface profile). The pressure a magma would feel
+    /// under its own roof: free of the force-chain scatter of a granular
+    /// packing, where a disk off the chains reads almost nothing at any
+    /// depth (docs/facade.md). A corrected form, not the paper's.
+    Overburden,
+    /// The true stress of the disk as a slab of thickness `w_c`:
+    /// `σ = Σ x ⊗ f / (π R² w_c)` (Pa).
+    #[default]
+    Slab,
+    /// PFC2D's ball stress, which takes every disk as 1 m thick while the
+    /// forces are those of a `w_c`-thick slab (Eq. 9): the true stress times
+    /// `w_c / 1 m` (23.56 for the paper's geometry). A possible reading of
+    /// the paper's rule (MODEL.md §6; docs/facade.md): with it, 0.4 MPa is
+    /// reached about 0.7 m below the surface instead of 16 m, and the core
+    /// stays core.
+    UnitThickness,
 }
 
 /// Duration, step, acceleration and outputs.
@@ -150,8 +199,51 @@ pub struct RunSettings {
     /// weights and stresses are unchanged; only inertia grows, which lets the
     /// step grow by its square root (quasi-static acceleration, MODEL.md §10).
     pub mass_scaling: f64,
+    /// Eruption time per mechanical time (≥ 1): the flow history is played
+    /// this much faster and the plastic viscosity of `rate` bonds divided by
+    /// it, so the Bingham number `τ₀/(η γ̇)` is kept while every strain rate
+    /// grows by it (MODEL.md §10). Durations, output times and triggers stay
+    /// in eruption time. Default 1. Not with the `paper` rheology, whose
+    /// viscosity is tied to the step.
+    #[serde(default = "one")]
+    pub time_compression: f64,
+    /// Bounds on the dome's inertial number (quasi-static guard). Default
+    /// warn at 0.02, stop at 0.1.
+    #[serde(default)]
+    pub quasi_static: QuasiStatic,
     /// Simulated time between outputs (s).
     pub output_interval: f64,
+}
+
+/// The quasi-static guard: the dome's inertial number
+/// `I = v_rel √(ρ_inertial / p)` (MiDi 2004: `γ̇ d / √(p/ρ)`, with `γ̇ d`
+/// the disks' speed relative to the disks they touch, rms over the dome,
+/// and `p` the mean pressure over it) is measured at output times. Mass
+/// scaling raises it by `√s`, time compression by `c`. Below about 1e-3 a
+/// granular flow is quasi-static; 1e-3–1e-1 is the dense inertial regime;
+/// above, collisional. In the dense regime the effective friction grows as
+/// `μ(I) = μs + (μ2 − μs)/(I0/I + 1)` (Jop, Forterre & Pouliquen 2006;
+/// glass beads μs = 0.38, μ2 = 0.64, I0 = 0.279): by about 5 % at
+/// I = 0.02, where the default warns, and 18 % at I = 0.1, where it stops.
+/// A dome's surface avalanches whatever the devices; the median keeps them
+/// out of the measure (about 0.005–0.01 in the built-in scenes).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuasiStatic {
+    /// Above this, an event records that the run left the quasi-static
+    /// regime (dimensionless).
+    pub warn: f64,
+    /// Above this, the run stops with an error (dimensionless).
+    pub stop: f64,
+}
+
+impl Default for QuasiStatic {
+    fn default() -> Self {
+        Self {
+            warn: 0.02,
+            stop: 0.1,
+        }
+    }
 }
 
 impl Scene {
@@ -380,8 +472,38 @@ impl Scene {
                 allowed: "finite and >= 1",
             });
         }
+        let c = r.time_compression;
+        if !(c.is_finite() && c >= 1.0) {
+            return Err(SceneError::InvalidValue {
+                field: "run.time_compression",
+                value: c,
+                allowed: "finite and >= 1",
+            });
+        }
+        if c > 1.0 && matches!(self.bonds.rheology, Rheology::Paper) {
+            return Err(SceneError::InvalidValue {
+                field: "run.time_compression",
+                value: c,
+                allowed:
+                    "1 with the paper's rheology (Eq. 5 ties its viscosity to the step); use rate",
+            });
+        }
+        let q = r.quasi_static;
+        positive("run.quasi_static.warn", q.warn)?;
+        positive("run.quasi_static.stop", q.stop)?;
+        if q.stop < q.warn {
+            return Err(SceneError::InvalidValue {
+                field: "run.quasi_static.stop",
+                value: q.stop,
+                allowed: "at least run.quasi_static.warn",
+            });
+        }
         Ok(())
     }
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 fn default_smoothing() -> u32 {

@@ -1,6 +1,6 @@
 //! The simulation: a dome of disks fed through a conduit by a piston.
 
-use dome_bond::{BondLaw, BondSet, Reforming};
+use dome_bond::{BondLaw, BondSet, Reforming, Rheology};
 use dome_contact::glam::DVec2;
 use dome_contact::{
     ContactLaw, ContactModel, Engine, EngineConfig, Fixity, ParticleSpec, TimeStep, Wall,
@@ -10,12 +10,12 @@ use dome_phase::{max_compressive_stress, PhaseRule, PressureMean};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
-use crate::scene::Scene;
+use crate::scene::{Mixing, Scene, StressReading};
 
 /// First bytes of a checkpoint.
 const CHECKPOINT_MAGIC: &[u8; 8] = b"DOMESIM\0";
 /// Checkpoint format; bumped when the state's layout changes.
-const CHECKPOINT_VERSION: u32 = 1;
+const CHECKPOINT_VERSION: u32 = 2;
 
 /// Material indices in the engine.
 pub const CORE: u16 = 0;
@@ -57,8 +57,12 @@ pub struct Record {
     pub talus: usize,
     /// Bonds.
     pub bonds: usize,
-    /// Kinetic energy with the true masses (J).
+    /// Kinetic energy with the true masses (J), at mechanical speeds.
     pub kinetic_energy: f64,
+    /// The dome's inertial number (the quasi-static guard's measure; see
+    /// [`crate::QuasiStatic`]), dimensionless.
+    #[serde(default)]
+    pub inertial_number: f64,
     /// Steps taken.
     pub step: u64,
 }
@@ -89,6 +93,9 @@ pub struct Simulation {
     events: Vec<(f64, String)>,
     /// Smoothed largest compressive stress per particle, for the phase rule.
     pressure_mean: PressureMean,
+    /// Whether the guard's warning stands (cleared when the inertial number
+    /// falls back under it), so each excursion is reported once.
+    quasi_static_warned: bool,
 }
 
 impl Simulation {
@@ -118,6 +125,18 @@ impl Simulation {
         let (core, talus) = (law(&scene.materials.core), law(&scene.materials.talus));
         let mut model = ContactModel::new(3, talus)?;
         model.set(CORE as usize, CORE as usize, core)?;
+        if scene.materials.mixing == Mixing::Pfc {
+            // Each ball's stiffness is twice its like-contact one (Eq. 9).
+            let series = |a: f64, b: f64| (2.0 * a) * (2.0 * b) / (2.0 * a + 2.0 * b);
+            let unlike = ContactLaw {
+                normal_stiffness: series(core.normal_stiffness, talus.normal_stiffness),
+                shear_stiffness: series(core.shear_stiffness, talus.shear_stiffness),
+                friction: core.friction.min(talus.friction),
+                ..ContactLaw::default()
+            };
+            model.set(CORE as usize, TALUS as usize, unlike)?;
+            model.set(CORE as usize, ROCK as usize, unlike)?;
+        }
         let mut engine = Engine::new(config, model)?;
         let g = scene.geometry;
         let half = 0.5 * g.conduit_width;
@@ -147,7 +166,13 @@ impl Simulation {
             shear_stiffness: scene.bonds.stiffness,
             tensile_strength: scene.bonds.shear_strength,
             shear_strength: scene.bonds.shear_strength,
-            rheology: scene.bonds.rheology,
+            // Time compression: strain rates grow by c, so η/c keeps B.
+            rheology: match scene.bonds.rheology {
+                Rheology::Rate { viscosity } => Rheology::Rate {
+                    viscosity: viscosity / scene.run.time_compression,
+                },
+                other => other,
+            },
             viscous_length: 4.0 * r,
             reach_ratio: scene.bonds.reach_ratio,
         };
@@ -166,6 +191,7 @@ impl Simulation {
             schedule_done: vec![false; scene.bonds.schedule.len()],
             events: Vec::new(),
             pressure_mean: PressureMean::new(scene.phase.smoothing_checks),
+            quasi_static_warned: false,
             piston: Vec::new(),
             piston_y: -depth,
             travel: 0.0,
@@ -291,9 +317,10 @@ impl Simulation {
     pub fn bonds(&self) -> &BondSet {
         &self.bonds
     }
-    /// Simulated time (s).
+    /// Eruption time (s): the engine's mechanical time times
+    /// `run.time_compression`. Records, durations and triggers use it.
     pub fn time(&self) -> f64 {
-        self.engine.time()
+        self.engine.time() * self.scene.run.time_compression
     }
     /// The records made so far.
     pub fn records(&self) -> &[Record] {
@@ -347,9 +374,11 @@ impl Simulation {
     /// contacts act, and every `phase.interval` steps core above the floor
     /// at or below the solidus pressure turns to talus.
     pub fn step(&mut self) -> Result<(), SimError> {
-        let t = self.engine.time();
+        let t = self.time();
         let g = self.scene.geometry;
-        let speed = self.scene.feeding.rate(t) / (g.conduit_width * self.scene.thickness());
+        // The history at eruption time, played `c` times faster.
+        let speed = self.scene.run.time_compression * self.scene.feeding.rate(t)
+            / (g.conduit_width * self.scene.thickness());
         for &i in &self.piston {
             self.engine
                 .particles_mut()
@@ -378,14 +407,26 @@ impl Simulation {
     /// Core above the floor whose largest compressive stress is at or below
     /// the solidus pressure turns to talus.
     fn apply_phase_rule(&mut self) -> Result<(), SimError> {
-        let Some(stress) = self.engine.particle_stress_with(&self.bonds) else {
-            return Ok(());
+        let local = match self.scene.phase.stress_reading {
+            StressReading::Overburden => self.overburden_pressure()?,
+            reading => {
+                let Some(stress) = self.engine.particle_stress_with(&self.bonds) else {
+                    return Ok(());
+                };
+                let factor = match reading {
+                    StressReading::UnitThickness => self.scene.thickness() / 1.0,
+                    _ => 1.0,
+                };
+                let pressure: Vec<f64> = stress
+                    .iter()
+                    .map(|s| factor * max_compressive_stress(s))
+                    .collect();
+                // A disk's own contact stress samples the field poorly; the
+                // rule sees its pressure averaged over the disks it touches.
+                self.engine.touching_average(&pressure).unwrap_or(pressure)
+            }
         };
-        // A disk's own contact stress samples the field poorly; the rule
-        // sees its pressure averaged over the disks it touches and over
-        // `smoothing_checks` checks.
-        let pressure: Vec<f64> = stress.iter().map(max_compressive_stress).collect();
-        let local = self.engine.touching_average(&pressure).unwrap_or(pressure);
+        // And over `smoothing_checks` checks.
         self.pressure_mean.update(&local);
         let mean = self.pressure_mean.mean();
         let bodies = self.engine.particles().bodies();
@@ -402,6 +443,153 @@ impl Simulation {
             .collect();
         for i in turn {
             self.engine.set_material(i, TALUS)?;
+        }
+        Ok(())
+    }
+
+    /// Each particle's overburden `φ ρ g d` (Pa), what the phase rule reads
+    /// under `stress_reading = "overburden"`: `d` is its centre's depth
+    /// below the dome's surface profile at its `x` (linear between bin
+    /// centres), `ρ` the core density and `φ` the disks' area over the area
+    /// under the profile. Zero outside the dome; in the conduit it counts
+    /// from the surface too, but the rule skips disks below the floor.
+    pub fn overburden_pressure(&self) -> Result<Vec<f64>, SimError> {
+        let bodies = self.engine.particles().bodies();
+        let mut out = vec![0.0; bodies.len()];
+        let Some(m) = self.measure()? else {
+            return Ok(out);
+        };
+        let solid: f64 = bodies
+            .iter()
+            .filter(|b| b.position.y > 0.0)
+            .map(|b| std::f64::consts::PI * b.radius * b.radius)
+            .sum();
+        let fraction = if m.area > 0.0 {
+            (solid / m.area).min(1.0)
+        } else {
+            0.0
+        };
+        let weight = fraction * self.scene.materials.core.density * G;
+        let (x0, bin) = (m.profile[0].0, self.measure_settings().bin);
+        for (p, b) in out.iter_mut().zip(bodies) {
+            let u = (b.position.x - x0) / bin;
+            if u < 0.0 || u > (m.profile.len() - 1) as f64 {
+                continue;
+            }
+            let k = (u.floor() as usize).min(m.profile.len().saturating_sub(2));
+            let f = u - k as f64;
+            let next = m.profile.get(k + 1).map_or(m.profile[k].1, |q| q.1);
+            let surface = m.profile[k].1 * (1.0 - f) + next * f;
+            *p = weight * (surface - b.position.y).max(0.0);
+        }
+        Ok(out)
+    }
+
+    /// How the dome is measured: bins of a disk diameter from the axis over
+    /// the floor.
+    fn measure_settings(&self) -> MeasureSettings {
+        MeasureSettings {
+            floor: 0.0,
+            axis: 0.0,
+            bin: 2.0 * self.scene.particles.radius,
+            // Talus blocks that rolled more than four disk diameters past the
+            // toe are not part of the dome; closer ones are its apron.
+            gap_bins: 4,
+        }
+    }
+
+    /// The dome's profile and size, if a disk stands over the vent.
+    fn measure(&self) -> Result<Option<dome_metrics::DomeMeasure>, SimError> {
+        let disks: Vec<Disk> = self
+            .engine
+            .particles()
+            .bodies()
+            .iter()
+            .filter(|b| b.position.y + b.radius > 0.0)
+            .map(|b| Disk {
+                x: b.position.x,
+                y: b.position.y,
+                r: b.radius,
+            })
+            .collect();
+        if disks.is_empty() {
+            return Ok(None);
+        }
+        match measure(&disks, &self.measure_settings()) {
+            Ok(m) => Ok(Some(m)),
+            // Nothing over the vent yet (the top row still below the floor).
+            Err(dome_metrics::MetricsError::NotEnoughData(_)) => Ok(None),
+            Err(e) => Err(SimError::Metrics(e.to_string())),
+        }
+    }
+
+    /// The dome's inertial number: the median over the loaded free disks
+    /// above the floor of `|v_rel| √(ρ s / p)`, with `v_rel` a disk's
+    /// velocity relative to the mean of its near neighbours (the neighbour
+    /// list's candidates; `γ̇ d` of MiDi 2004), `p = −(σxx + σyy)/2` its pressure
+    /// (bonds included) and `ρ s` the core's inertial density.
+    /// Dimensionless; zero before a dome stands.
+    pub fn inertial_number(&self) -> f64 {
+        let Some(stress) = self.engine.particle_stress_with(&self.bonds) else {
+            return 0.0;
+        };
+        let bodies = self.engine.particles().bodies();
+        // Mean velocity of each disk's near neighbours: the candidate pairs
+        // of the neighbour list (within the skin, so bonded neighbours a gap
+        // apart count too).
+        let mut sum = vec![DVec2::ZERO; bodies.len()];
+        let mut count = vec![0u32; bodies.len()];
+        for (i, j) in self.engine.neighbour_pairs() {
+            sum[i] += bodies[j].velocity;
+            sum[j] += bodies[i].velocity;
+            count[i] += 1;
+            count[j] += 1;
+        }
+        let density = self.scene.materials.core.density * self.scene.run.mass_scaling;
+        let mut local: Vec<f64> = bodies
+            .iter()
+            .enumerate()
+            .filter(|(i, b)| b.position.y > 0.0 && !b.fixity.translation && count[*i] > 0)
+            .filter_map(|(i, b)| {
+                let p = -0.5 * (stress[i][0][0] + stress[i][1][1]);
+                let v = (b.velocity - sum[i] / f64::from(count[i])).length();
+                (p > 0.0).then(|| v * (density / p).sqrt())
+            })
+            .collect();
+        if local.is_empty() {
+            return 0.0;
+        }
+        // The median: the bulk, not the free surface's avalanches (a real
+        // talus slope avalanches at I ~ 0.01-0.1) nor unloaded rattlers.
+        let mid = local.len() / 2;
+        *local.select_nth_unstable_by(mid, f64::total_cmp).1
+    }
+
+    /// The quasi-static guard on a new record: an event when the inertial
+    /// number first passes `warn`, an error past `stop`.
+    fn guard(&mut self, record: &Record) -> Result<(), SimError> {
+        let q = self.scene.run.quasi_static;
+        let i = record.inertial_number;
+        if i > q.stop {
+            return Err(SimError::NotQuasiStatic {
+                time: record.time,
+                inertial_number: i,
+                bound: q.stop,
+                mass_scaling: self.scene.run.mass_scaling,
+                time_compression: self.scene.run.time_compression,
+            });
+        }
+        if i > q.warn && !self.quasi_static_warned {
+            self.quasi_static_warned = true;
+            self.events.push((
+                record.time,
+                format!(
+                    "left the quasi-static regime: inertial number {i:.3e} > run.quasi_static.warn = {:.1e}",
+                    q.warn
+                ),
+            ));
+        } else if i <= q.warn {
+            self.quasi_static_warned = false;
         }
         Ok(())
     }
@@ -423,12 +611,13 @@ impl Simulation {
             }
         }
         let every = self.scene.run.output_interval;
-        while self.engine.time() < time {
+        while self.time() < time {
             self.step()?;
             let last = self.records.last().map_or(0.0, |r| r.time);
-            if self.engine.time() >= last + every || self.engine.time() >= time {
+            if self.time() >= last + every || self.time() >= time {
                 let r = self.record()?;
                 self.records.push(r);
+                self.guard(&r)?;
                 self.apply_schedule(&r)?;
                 if !observe(self, &r) {
                     break;
@@ -441,30 +630,8 @@ impl Simulation {
     /// Measure the dome now.
     pub fn record(&self) -> Result<Record, SimError> {
         let p = self.engine.particles();
-        let disks: Vec<Disk> = p
-            .bodies()
-            .iter()
-            .filter(|b| b.position.y + b.radius > 0.0)
-            .map(|b| Disk {
-                x: b.position.x,
-                y: b.position.y,
-                r: b.radius,
-            })
-            .collect();
-        let settings = MeasureSettings {
-            floor: 0.0,
-            axis: 0.0,
-            bin: 2.0 * self.scene.particles.radius,
-            // Talus blocks that rolled more than four disk diameters past the
-            // toe are not part of the dome; closer ones are its apron.
-            gap_bins: 4,
-        };
         let t = self.scene.thickness();
-        let m = if disks.is_empty() {
-            None
-        } else {
-            Some(measure(&disks, &settings).map_err(|e| SimError::Metrics(e.to_string()))?)
-        };
+        let m = self.measure()?;
         let (height, rl, rr, r2, area) = m.as_ref().map_or((0.0, 0.0, 0.0, 0.0, 0.0), |m| {
             (
                 m.height,
@@ -484,7 +651,7 @@ impl Simulation {
         let s = self.scene.run.mass_scaling;
         let core = p.bodies().iter().filter(|b| b.material == CORE).count();
         Ok(Record {
-            time: self.engine.time(),
+            time: self.time(),
             height,
             radius_left: rl,
             radius_right: rr,
@@ -493,13 +660,14 @@ impl Simulation {
             radius_3d_eq24: dome_metrics::radius_3d_eq24(r2),
             radius_3d_a18: dome_metrics::radius_3d_equal_volume(r2, t),
             erupted_volume: self.erupted_volume(),
-            history_volume: self.scene.feeding.volume(self.engine.time()),
+            history_volume: self.scene.feeding.volume(self.time()),
             dome_volume: area * t,
             tau0a,
             core,
             talus: p.len() - core,
             bonds: self.bonds.len(),
             kinetic_energy: p.kinetic_energy() / s,
+            inertial_number: self.inertial_number(),
             step: self.engine.steps(),
         })
     }
