@@ -6,8 +6,10 @@ use clap::{Parser, Subcommand};
 mod bench_lammps;
 mod bench_step;
 mod blake;
+mod figures;
 mod rheometer;
 mod run;
+mod validate;
 
 /// dome-sim tasks: benchmarks, scenes, figures and reports.
 #[derive(Parser)]
@@ -27,6 +29,10 @@ enum Command {
     Blake(blake::Args),
     /// Run a dome scene (built-in name or TOML file) and write its outputs.
     Run(run::Args),
+    /// Draw the paper's Figs. 6, 7, 9, 10, 12, 14, 15 from run outputs, with Blake's curves.
+    Figures(figures::Args),
+    /// Run the paper's experiments (resuming unfinished ones), draw the figures, write docs/results.md.
+    Validate(validate::Args),
     /// Shear a bonded core sample over a sweep of shear rates and fit τ = τ₀ + η γ̇.
     Rheometer(rheometer::Args),
 }
@@ -36,7 +42,9 @@ fn main() -> Result<()> {
         Command::BenchStep(args) => bench_step::run(&args),
         Command::BenchLammps(args) => bench_lammps::run(&args),
         Command::Blake(args) => blake::run(&args),
+        Command::Figures(args) => figures::run(&args),
         Command::Rheometer(args) => rheometer::run(&args),
         Command::Run(args) => run::run(&args),
+        Command::Validate(args) => validate::run(&args),
     }
 }

@@ -12,18 +12,18 @@ use indicatif::{ProgressBar, ProgressStyle};
 #[derive(clap::Args)]
 pub struct Args {
     /// A built-in scene's name (`quick`) or a scene file (TOML).
-    scene: String,
+    pub scene: String,
     /// Output directory (default `out/<scene name>`).
     #[arg(long)]
-    out: Option<PathBuf>,
+    pub out: Option<PathBuf>,
     /// Write `checkpoint.bin` in the output directory every this many
     /// simulated seconds (0: only at the end).
     #[arg(long, default_value_t = 0.0)]
-    checkpoint_every: f64,
+    pub checkpoint_every: f64,
     /// Resume from a checkpoint file instead of starting the scene (the
     /// VTK frames and `dome.pvd` then start again from the resume).
     #[arg(long)]
-    resume: Option<PathBuf>,
+    pub resume: Option<PathBuf>,
 }
 
 /// Run the scene to its duration.
@@ -81,7 +81,12 @@ pub fn run(args: &Args) -> Result<()> {
         frames.push((r.time, format!("vtk/{name}")));
         if args.checkpoint_every > 0.0 && r.time >= next_checkpoint {
             next_checkpoint += args.checkpoint_every;
-            saved = sim.save_checkpoint(&checkpoint);
+            // The series so far beside the checkpoint: a crash loses
+            // neither.
+            saved = sim.save_checkpoint(&checkpoint).and_then(|()| {
+                output::write_time_series(&out.join("time_series.csv"), sim.records())
+                    .map_err(|e| dome_sim::SimError::Checkpoint(e.to_string()))
+            });
             return saved.is_ok();
         }
         true
