@@ -325,6 +325,11 @@ impl ShearCell {
             thickness: self.thickness,
             gravity: DVec2::ZERO,
             skin: 0.2 * self.radius,
+            // Bonds hold up to the reach and form up to the forming gap,
+            // relative to the smaller radius: every such pair must be listed.
+            interaction_range: self.bond.reach_ratio.max(self.reforming.max_gap_ratio)
+                * self.radius
+                * (1.0 + self.polydispersity),
             local_damping: self.local_damping,
             time_step: TimeStep::Fraction(0.5),
             ..EngineConfig::default()

@@ -104,15 +104,18 @@ impl BroadPhase {
         self.stale_walls = true;
     }
 
-    /// Rebuild `list` for `bodies` and `segments` with the given skin.
+    /// Rebuild `list` for `bodies` and `segments` with the given skin, so
+    /// that until some disk has moved `skin/2` it holds every pair within a
+    /// gap of `range` (0: every pair in contact).
     pub fn build(
         &mut self,
         bodies: &[Body],
         segments: &[Segment],
         skin: f64,
+        range: f64,
         list: &mut NeighbourList,
     ) {
-        let half = 0.5 * skin;
+        let half = 0.5 * (skin + range);
         let n = bodies.len();
         if self.stale_tree || n < self.leaves {
             let leaves: Vec<Aabb> = bodies.par_iter().map(|b| disk_aabb(b, half)).collect();
@@ -141,7 +144,7 @@ impl BroadPhase {
             .par_extend(overlaps.par_iter().filter_map(|&(a, b)| {
                 let (a, b) = (a.min(b) as usize, a.max(b) as usize);
                 let (p, q) = (&bodies[a], &bodies[b]);
-                let reach = p.radius + q.radius + skin;
+                let reach = p.radius + q.radius + skin + range;
                 ((q.position - p.position).length_squared() < reach * reach).then(|| pack(a, b))
             }));
         list.keys.par_sort_unstable();

@@ -95,6 +95,13 @@ pub struct EngineConfig {
     pub gravity: DVec2,
     /// Neighbour-list skin (m).
     pub skin: f64,
+    /// Gap (m) within which pairs must be in the neighbour list although
+    /// not in contact: hooks that act across gaps (bonds that hold or form
+    /// up to a reach, dashpots between near neighbours) need it. The list
+    /// then holds every pair closer than `R₁ + R₂ + range` at every step.
+    /// Default 0.
+    #[serde(default)]
+    pub interaction_range: f64,
     /// PFC local non-viscous damping coefficient `α ∈ [0, 1)`:
     /// `F ← F − α |F| sign(v)` per component. 0 turns it off.
     pub local_damping: f64,
@@ -116,6 +123,7 @@ impl Default for EngineConfig {
             thickness: 1.0,
             gravity: DVec2::new(0.0, -9.81),
             skin: 0.5,
+            interaction_range: 0.0,
             local_damping: 0.7,
             contact_point: ContactPoint::MidOverlap,
             time_step: TimeStep::Fraction(0.2),
@@ -132,6 +140,13 @@ impl EngineConfig {
         finite("config.gravity.x", self.gravity.x)?;
         finite("config.gravity.y", self.gravity.y)?;
         positive("config.skin", self.skin)?;
+        if !(self.interaction_range.is_finite() && self.interaction_range >= 0.0) {
+            return Err(ContactError::InvalidValue {
+                field: "config.interaction_range",
+                value: self.interaction_range,
+                allowed: "finite and >= 0 m",
+            });
+        }
         let a = self.local_damping;
         if !(a.is_finite() && (0.0..1.0).contains(&a)) {
             return Err(ContactError::InvalidValue {
@@ -882,7 +897,8 @@ impl Engine {
     /// Bring the neighbour list up to date now (the next step would do it
     /// first thing): rebuilt if particles were added or removed, or if the
     /// last drift moved one more than half the skin. Returns whether it was
-    /// rebuilt. The list then holds every pair closer than `R₁ + R₂ + skin`.
+    /// rebuilt. The list then holds every pair closer than
+    /// `R₁ + R₂ + skin + interaction_range`.
     pub fn update_neighbours(&mut self) -> bool {
         let stale = self.list_stale;
         self.ensure_neighbours();
@@ -906,6 +922,7 @@ impl Engine {
             &self.particles.body,
             &self.segments,
             self.config.skin,
+            self.config.interaction_range,
             &mut self.list,
         );
         let kept_pairs = keep_bonded(&mut self.list.keys, &old_keys, &old_hist);

@@ -1,5 +1,6 @@
 //! Property tests: Newton's third law and momentum conservation for random
-//! clusters; the neighbour list against brute-force pair search.
+//! clusters; the neighbour list against brute-force pair search, with and
+//! without an interaction range.
 
 #![allow(clippy::unwrap_used)]
 
@@ -112,8 +113,12 @@ proptest! {
     }
 
     #[test]
-    fn neighbour_list_equals_brute_force_after_every_rebuild(d in draws(2..60, 30.0), skin in 0.05..1.0f64) {
-        let config = EngineConfig { skin, gravity: DVec2::new(0.0, -9.81), ..free_config() };
+    fn neighbour_list_equals_brute_force_after_every_rebuild(
+        d in draws(2..60, 30.0),
+        skin in 0.05..1.0f64,
+        range in prop_oneof![Just(0.0), 0.0..0.8f64],
+    ) {
+        let config = EngineConfig { skin, interaction_range: range, gravity: DVec2::new(0.0, -9.81), ..free_config() };
         let mut e = cluster(&d, config);
         let box_wall = vec![DVec2::new(-2.0, 45.0), DVec2::new(-2.0, -2.0), DVec2::new(20.0, -6.0), DVec2::new(42.0, -2.0), DVec2::new(42.0, 45.0)];
         e.add_wall(Wall::polyline(box_wall.clone(), 0)).unwrap();
@@ -134,8 +139,9 @@ proptest! {
                 for j in i + 1..n {
                     let d = (p.position(j) - p.position(i)).length();
                     let reach = p.radius(i) + p.radius(j);
-                    if d < reach { touching.insert((i, j)); }
-                    if d < reach + skin { brute.insert((i, j)); }
+                    // Within the interaction range (0: in contact).
+                    if d <= reach + range { touching.insert((i, j)); }
+                    if d < reach + skin + range { brute.insert((i, j)); }
                 }
             }
             let mut wall_touching = BTreeSet::new();
@@ -147,7 +153,7 @@ proptest! {
                     if d < p.radius(i) + skin { wall_brute.insert((i, s)); }
                 }
             }
-            // Never a missed contact.
+            // Never a missed contact, nor a pair within the range.
             prop_assert!(touching.is_subset(&list), "step {step}: missed {:?}", touching.difference(&list).collect::<Vec<_>>());
             prop_assert!(wall_touching.is_subset(&walls), "step {step}: missed wall contacts {:?}", wall_touching.difference(&walls).collect::<Vec<_>>());
             if rebuilt {
