@@ -207,26 +207,29 @@ pub struct RunSettings {
     /// viscosity is tied to the step.
     #[serde(default = "one")]
     pub time_compression: f64,
-    /// Bounds on the dome's inertial number (quasi-static guard). Default
-    /// warn at 0.02, stop at 0.1.
+    /// Neighbour-list skin over the mean radius (> 0). The list is rebuilt
+    /// when a disk has moved half the skin, and never misses a contact: the
+    /// skin trades rebuilds against candidate pairs, not accuracy. Default
+    /// 0.3.
+    #[serde(default = "default_skin")]
+    pub skin_ratio: f64,
+    /// Bounds on the extrusion's inertial number (quasi-static guard).
+    /// Default warn at 1e-3, stop at 1e-2.
     #[serde(default)]
     pub quasi_static: QuasiStatic,
     /// Simulated time between outputs (s).
     pub output_interval: f64,
 }
 
-/// The quasi-static guard: the dome's inertial number
-/// `I = v_rel √(ρ_inertial / p)` (MiDi 2004: `γ̇ d / √(p/ρ)`, with `γ̇ d`
-/// the disks' speed relative to the disks they touch, rms over the dome,
-/// and `p` the mean pressure over it) is measured at output times. Mass
-/// scaling raises it by `√s`, time compression by `c`. Below about 1e-3 a
-/// granular flow is quasi-static; 1e-3–1e-1 is the dense inertial regime;
-/// above, collisional. In the dense regime the effective friction grows as
-/// `μ(I) = μs + (μ2 − μs)/(I0/I + 1)` (Jop, Forterre & Pouliquen 2006;
-/// glass beads μs = 0.38, μ2 = 0.64, I0 = 0.279): by about 5 % at
-/// I = 0.02, where the default warns, and 18 % at I = 0.1, where it stops.
-/// A dome's surface avalanches whatever the devices; the median keeps them
-/// out of the measure (about 0.005–0.01 in the built-in scenes).
+/// The quasi-static guard on the inertial number of the extrusion,
+/// `I = γ̇ d √(ρ s / p)` (MiDi 2004; see `Simulation::inertial_number`),
+/// checked at every phase check. It grows as `c √s` with time compression
+/// `c` and mass scaling `s`: gravity-driven motion is only slowed by the
+/// devices, the feed is not, and `I` is the ratio of the two rates. Below
+/// about 1e-3 a granular flow is quasi-static (MiDi 2004); in the quick
+/// scene's ladder (`cargo xtask tradeoff quick`, docs/speed-accuracy.md)
+/// H and R_2D move by 5–20 % from the reference once `I` passes 1e-3 and
+/// by 30–80 % at 5e-3–2e-2. The default warns at 1e-3 and stops at 1e-2.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct QuasiStatic {
@@ -240,8 +243,8 @@ pub struct QuasiStatic {
 impl Default for QuasiStatic {
     fn default() -> Self {
         Self {
-            warn: 0.02,
-            stop: 0.1,
+            warn: 1e-3,
+            stop: 1e-2,
         }
     }
 }
@@ -488,6 +491,14 @@ impl Scene {
                     "1 with the paper's rheology (Eq. 5 ties its viscosity to the step); use rate",
             });
         }
+        let k = r.skin_ratio;
+        if !(k.is_finite() && k > 0.0 && k <= 5.0) {
+            return Err(SceneError::InvalidValue {
+                field: "run.skin_ratio",
+                value: k,
+                allowed: "in (0, 5] radii",
+            });
+        }
         let q = r.quasi_static;
         positive("run.quasi_static.warn", q.warn)?;
         positive("run.quasi_static.stop", q.stop)?;
@@ -504,6 +515,10 @@ impl Scene {
 
 fn one() -> f64 {
     1.0
+}
+
+fn default_skin() -> f64 {
+    0.3
 }
 
 fn default_smoothing() -> u32 {

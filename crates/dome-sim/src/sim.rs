@@ -60,7 +60,8 @@ pub struct Record {
     /// Kinetic energy with the true masses (J), at mechanical speeds.
     pub kinetic_energy: f64,
     /// The dome's inertial number (the quasi-static guard's measure; see
-    /// [`crate::QuasiStatic`]), dimensionless.
+    /// [`crate::QuasiStatic`]): the largest of its running mean over the
+    /// phase checks since the last record, dimensionless.
     #[serde(default)]
     pub inertial_number: f64,
     /// Steps taken.
@@ -96,6 +97,8 @@ pub struct Simulation {
     /// Whether the guard's warning stands (cleared when the inertial number
     /// falls back under it), so each excursion is reported once.
     quasi_static_warned: bool,
+    /// The largest inertial number since the last record.
+    inertial_peak: f64,
 }
 
 impl Simulation {
@@ -108,7 +111,12 @@ impl Simulation {
         let config = EngineConfig {
             thickness: t,
             gravity: DVec2::new(0.0, -G / s),
-            skin: 0.3 * scene.particles.radius,
+            skin: scene.run.skin_ratio * scene.particles.radius,
+            // Bonds hold, form and damp across gaps up to the reach (of the
+            // smaller radius): those pairs must be in the list at every step.
+            interaction_range: scene.bonds.reach_ratio
+                * scene.particles.radius
+                * (1.0 + scene.particles.spread),
             local_damping: scene.run.local_damping,
             time_step: TimeStep::Fraction(scene.run.time_step_fraction),
             ..EngineConfig::default()
@@ -192,6 +200,7 @@ impl Simulation {
             events: Vec::new(),
             pressure_mean: PressureMean::new(scene.phase.smoothing_checks),
             quasi_static_warned: false,
+            inertial_peak: 0.0,
             piston: Vec::new(),
             piston_y: -depth,
             travel: 0.0,
@@ -400,6 +409,7 @@ impl Simulation {
         }
         if self.engine.steps() % self.scene.phase.interval == 0 {
             self.apply_phase_rule()?;
+            self.guard()?;
         }
         Ok(())
     }
@@ -523,56 +533,41 @@ impl Simulation {
         }
     }
 
-    /// The dome's inertial number: the median over the loaded free disks
-    /// above the floor of `|v_rel| √(ρ s / p)`, with `v_rel` a disk's
-    /// velocity relative to the mean of its near neighbours (the neighbour
-    /// list's candidates; `γ̇ d` of MiDi 2004), `p = −(σxx + σyy)/2` its pressure
-    /// (bonds included) and `ρ s` the core's inertial density.
-    /// Dimensionless; zero before a dome stands.
+    /// The inertial number of the extrusion, `I = γ̇ d √(ρ s / p)` (MiDi
+    /// 2004), at this moment: `γ̇ = c v / L` the shear the feeding imposes
+    /// across the conduit (ascent speed `v` of the history, played `c` times
+    /// faster), `d` the mean disk diameter, `ρ s` the core's inertial
+    /// density and `p = ρ g max(H, L)` the pressure under the dome at the
+    /// vent (`H` of the last record). Gravity-driven motion (a talus
+    /// avalanche) is the same under mass scaling, only slower, so what the
+    /// devices distort is the feed against the dome's relaxation: this
+    /// ratio, which grows as `c √s`. Dimensionless.
     pub fn inertial_number(&self) -> f64 {
-        let Some(stress) = self.engine.particle_stress_with(&self.bonds) else {
-            return 0.0;
-        };
-        let bodies = self.engine.particles().bodies();
-        // Mean velocity of each disk's near neighbours: the candidate pairs
-        // of the neighbour list (within the skin, so bonded neighbours a gap
-        // apart count too).
-        let mut sum = vec![DVec2::ZERO; bodies.len()];
-        let mut count = vec![0u32; bodies.len()];
-        for (i, j) in self.engine.neighbour_pairs() {
-            sum[i] += bodies[j].velocity;
-            sum[j] += bodies[i].velocity;
-            count[i] += 1;
-            count[j] += 1;
-        }
-        let density = self.scene.materials.core.density * self.scene.run.mass_scaling;
-        let mut local: Vec<f64> = bodies
-            .iter()
-            .enumerate()
-            .filter(|(i, b)| b.position.y > 0.0 && !b.fixity.translation && count[*i] > 0)
-            .filter_map(|(i, b)| {
-                let p = -0.5 * (stress[i][0][0] + stress[i][1][1]);
-                let v = (b.velocity - sum[i] / f64::from(count[i])).length();
-                (p > 0.0).then(|| v * (density / p).sqrt())
-            })
-            .collect();
-        if local.is_empty() {
-            return 0.0;
-        }
-        // The median: the bulk, not the free surface's avalanches (a real
-        // talus slope avalanches at I ~ 0.01-0.1) nor unloaded rattlers.
-        let mid = local.len() / 2;
-        *local.select_nth_unstable_by(mid, f64::total_cmp).1
+        let g = self.scene.geometry;
+        let run = self.scene.run;
+        let rho = self.scene.materials.core.density;
+        let ascent =
+            self.scene.feeding.rate(self.time()) / (g.conduit_width * self.scene.thickness());
+        let shear_rate = run.time_compression * ascent.abs() / g.conduit_width;
+        let height = self
+            .records
+            .last()
+            .map_or(0.0, |r| r.height)
+            .max(g.conduit_width);
+        let pressure = rho * G * height;
+        shear_rate * 2.0 * self.scene.particles.radius * (rho * run.mass_scaling / pressure).sqrt()
     }
 
-    /// The quasi-static guard on a new record: an event when the inertial
-    /// number first passes `warn`, an error past `stop`.
-    fn guard(&mut self, record: &Record) -> Result<(), SimError> {
+    /// The quasi-static guard, at each phase check: an event when the
+    /// inertial number first passes `warn`, an error past `stop`.
+    fn guard(&mut self) -> Result<(), SimError> {
         let q = self.scene.run.quasi_static;
-        let i = record.inertial_number;
+        let i = self.inertial_number();
+        self.inertial_peak = self.inertial_peak.max(i);
+        let time = self.time();
         if i > q.stop {
             return Err(SimError::NotQuasiStatic {
-                time: record.time,
+                time,
                 inertial_number: i,
                 bound: q.stop,
                 mass_scaling: self.scene.run.mass_scaling,
@@ -582,7 +577,7 @@ impl Simulation {
         if i > q.warn && !self.quasi_static_warned {
             self.quasi_static_warned = true;
             self.events.push((
-                record.time,
+                time,
                 format!(
                     "left the quasi-static regime: inertial number {i:.3e} > run.quasi_static.warn = {:.1e}",
                     q.warn
@@ -617,7 +612,7 @@ impl Simulation {
             if self.time() >= last + every || self.time() >= time {
                 let r = self.record()?;
                 self.records.push(r);
-                self.guard(&r)?;
+                self.inertial_peak = 0.0;
                 self.apply_schedule(&r)?;
                 if !observe(self, &r) {
                     break;
@@ -667,7 +662,7 @@ impl Simulation {
             talus: p.len() - core,
             bonds: self.bonds.len(),
             kinetic_energy: p.kinetic_energy() / s,
-            inertial_number: self.inertial_number(),
+            inertial_number: self.inertial_peak,
             step: self.engine.steps(),
         })
     }

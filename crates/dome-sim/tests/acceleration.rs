@@ -27,7 +27,7 @@ fn time_compression_plays_the_history_faster_in_eruption_time() {
     // The piston still delivers the history's volume at every output.
     for r in sim.records().iter().filter(|r| r.time > 0.0) {
         assert!(
-            (r.erupted_volume / r.history_volume - 1.0).abs() < 0.02,
+            (r.erupted_volume / r.history_volume - 1.0).abs() < 1e-3,
             "{r:?}"
         );
     }
@@ -73,7 +73,7 @@ fn the_guard_is_silent_on_the_default_scene_and_stops_an_over_compressed_one() {
         "{:?} (largest I {worst:.3e})",
         sim.events()
     );
-    // 32 times faster: the dome's bulk flows at I > 0.1 and the run stops
+    // 32 times faster: I ≈ 2.6e-2, past the stop at 1e-2; the run stops
     // with the typed error, before any blow-up.
     match run(quick(32.0), 1800.0) {
         Err(SimError::NotQuasiStatic {
@@ -92,21 +92,33 @@ fn the_guard_is_silent_on_the_default_scene_and_stops_an_over_compressed_one() {
 
 #[test]
 fn the_guard_warns_once_per_excursion_past_its_warning_bound() {
-    let mut scene = quick(8.0);
-    scene.run.quasi_static.stop = 1.0;
-    let sim = run(scene, 1800.0).unwrap();
+    // 8 times faster: I ≈ 6.6e-3 at the start, falling as the dome grows;
+    // one excursion above 1e-3, one warning.
+    let sim = run(quick(8.0), 1800.0).unwrap();
     let warnings: Vec<_> = sim
         .events()
         .iter()
         .filter(|(_, e)| e.contains("left the quasi-static regime"))
         .collect();
-    let above = sim
-        .records()
-        .iter()
-        .filter(|r| r.inertial_number > 0.02)
-        .count();
-    assert!(
-        !warnings.is_empty() && warnings.len() <= above,
-        "{warnings:?}"
-    );
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(sim.records().iter().any(|r| r.inertial_number > 1e-3));
+}
+
+#[test]
+fn the_inertial_number_grows_as_c_times_the_root_of_s() {
+    let i = |c: f64, s: f64| {
+        let mut scene = quick(c);
+        scene.run.mass_scaling = s;
+        Simulation::new(scene).unwrap().inertial_number()
+    };
+    let base = i(1.0, 25.0);
+    // Before any record the pressure is ρ g L: γ̇ d √(ρ s / (ρ g L)) with
+    // γ̇ = Q / (L w_c) / L.
+    let scene = quick(1.0);
+    let (l, w) = (scene.geometry.conduit_width, scene.thickness());
+    let shear = 20.0 / (l * w) / l;
+    let expected = shear * 2.0 * scene.particles.radius * (25.0 / (9.81 * l)).sqrt();
+    approx::assert_relative_eq!(base, expected, max_relative = 1e-3);
+    approx::assert_relative_eq!(i(4.0, 25.0), 4.0 * base, max_relative = 1e-12);
+    approx::assert_relative_eq!(i(1.0, 100.0), 2.0 * base, max_relative = 1e-12);
 }
