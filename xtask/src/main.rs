@@ -9,6 +9,7 @@ mod blake;
 mod figures;
 mod rheometer;
 mod run;
+mod tradeoff;
 mod validate;
 
 /// dome-sim tasks: benchmarks, scenes, figures and reports.
@@ -31,6 +32,8 @@ enum Command {
     Run(run::Args),
     /// Draw the paper's Figs. 6, 7, 9, 10, 12, 14, 15 from run outputs, with Blake's curves.
     Figures(figures::Args),
+    /// Run a scene at a ladder of accelerations and chart wall time against error.
+    Tradeoff(tradeoff::Args),
     /// Run the paper's experiments (resuming unfinished ones), draw the figures, write docs/results.md.
     Validate(validate::Args),
     /// Shear a bonded core sample over a sweep of shear rates and fit τ = τ₀ + η γ̇.
@@ -46,5 +49,6 @@ fn main() -> Result<()> {
         Command::Rheometer(args) => rheometer::run(&args),
         Command::Run(args) => run::run(&args),
         Command::Validate(args) => validate::run(&args),
+        Command::Tradeoff(args) => tradeoff::run(&args),
     }
 }

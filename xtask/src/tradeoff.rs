@@ -1,0 +1,574 @@
+//! `cargo xtask tradeoff <scene>`: a ladder of accelerations from a
+//! conservative reference, each device alone, and the scene's own defaults;
+//! wall time against error in H, R_2D and τ₀ₐ, with the rungs where a
+//! device stops being stable or quasi-static marked.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use dome_sim::{Record, Scene, Simulation};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Serialize;
+
+/// Arguments of `cargo xtask tradeoff`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A built-in scene's name or a scene file (TOML).
+    scene: String,
+    /// Eruption time to run each rung to (s); default the scene's duration.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// The reference's mass scaling; default a tenth of the scene's (at
+    /// least 1).
+    #[arg(long)]
+    reference_mass_scaling: Option<f64>,
+    /// The reference's time-step fraction.
+    #[arg(long, default_value_t = 0.25)]
+    reference_step_fraction: f64,
+    /// Seeds (particle-size draws) per setting: errors are those of the
+    /// seed means, and the reference's seed-to-seed scatter is the noise
+    /// floor a single run cannot beat (a dome's avalanches are chaotic).
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// Runs at once, each on one thread (wall times are then single-thread
+    /// times measured side by side).
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Output directory (default `out/tradeoff/<scene name>`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// One setting of the ladder.
+struct Rung {
+    device: &'static str,
+    setting: String,
+    scene: Scene,
+}
+
+/// What a rung gave.
+#[derive(Serialize, Clone)]
+struct Outcome {
+    device: &'static str,
+    setting: String,
+    wall_seconds: f64,
+    steps: u64,
+    /// Seeds run.
+    seeds: usize,
+    /// Why it did not finish (refused, blew up, not quasi-static), for the
+    /// first seed that failed.
+    failure: Option<String>,
+    largest_inertial_number: f64,
+    /// Relative errors against the reference at the comparison times.
+    height_errors: Vec<f64>,
+    radius_errors: Vec<f64>,
+    tau0a_error: f64,
+    /// The largest of the height and radius errors (the chart's y).
+    error: f64,
+    /// Mean H (m) and R_2D (m) over the seeds at the comparison times.
+    mean_height: Vec<f64>,
+    mean_radius: Vec<f64>,
+    mean_tau0a: f64,
+    #[serde(skip)]
+    records: Vec<Vec<Record>>,
+}
+
+fn ladder(base: &Scene, reference: &Scene) -> Vec<Rung> {
+    let mut rungs = vec![Rung {
+        device: "reference",
+        setting: format!(
+            "s = {:.0e}, c = 1, Δt = {} Δt_crit",
+            reference.run.mass_scaling, reference.run.time_step_fraction
+        ),
+        scene: reference.clone(),
+    }];
+    let mut add = |device: &'static str, setting: String, f: &dyn Fn(&mut Scene)| {
+        let mut scene = reference.clone();
+        f(&mut scene);
+        rungs.push(Rung {
+            device,
+            setting,
+            scene,
+        });
+    };
+    let s0 = reference.run.mass_scaling;
+    for k in [10.0, 100.0, 1000.0] {
+        add("mass scaling", format!("s = {:.0e}", s0 * k), &|s| {
+            s.run.mass_scaling = s0 * k
+        });
+    }
+    for c in [2.0, 4.0, 8.0, 16.0, 32.0] {
+        add("time compression", format!("c = {c}"), &|s| {
+            s.run.time_compression = c
+        });
+    }
+    for f in [0.5, 0.9, 1.0, 1.1] {
+        add("time step", format!("Δt = {f} Δt_crit"), &|s| {
+            s.run.time_step_fraction = f
+        });
+    }
+    for e in [0.3, 0.1, 0.03] {
+        add("softer contacts", format!("E × {e}"), &|s| {
+            s.materials.core.youngs_modulus *= e;
+            s.materials.talus.youngs_modulus *= e;
+        });
+    }
+    for k in [0.1, 1.0] {
+        add("skin", format!("skin = {k} R"), &|s| s.run.skin_ratio = k);
+    }
+    rungs.push(Rung {
+        device: "scene defaults",
+        setting: format!(
+            "s = {:.0e}, c = {}, Δt = {} Δt_crit",
+            base.run.mass_scaling, base.run.time_compression, base.run.time_step_fraction
+        ),
+        scene: base.clone(),
+    });
+    rungs
+}
+
+/// One seed of one rung, on the calling thread.
+struct Attempt {
+    wall_seconds: f64,
+    steps: u64,
+    failure: Option<String>,
+    largest_inertial_number: f64,
+    records: Vec<Record>,
+}
+
+fn attempt(scene: &Scene) -> Attempt {
+    let started = Instant::now();
+    let mut records = Vec::new();
+    let mut steps = 0;
+    let mut largest = 0.0f64;
+    let failure = match Simulation::new(scene.clone()) {
+        Err(e) => Some(format!("refused: {e}")),
+        Ok(mut sim) => {
+            let r = sim.run_until(scene.run.duration, |_, _| true);
+            records = sim.records().to_vec();
+            steps = sim.engine().steps();
+            largest = records
+                .iter()
+                .map(|r| r.inertial_number)
+                .fold(0.0, f64::max);
+            r.err().map(|e| e.to_string())
+        }
+    };
+    Attempt {
+        wall_seconds: started.elapsed().as_secs_f64(),
+        steps,
+        failure,
+        largest_inertial_number: largest,
+        records,
+    }
+}
+
+/// The seeds of a rung, gathered: mean wall time, the first failure, seed
+/// means of H, R_2D at `times` and of τ₀ₐ at the end.
+fn gather(rung: &Rung, attempts: Vec<Attempt>, times: &[f64]) -> Outcome {
+    let n = attempts.len().max(1) as f64;
+    let failure = attempts.iter().find_map(|a| a.failure.clone());
+    let mean = |f: &dyn Fn(&Record) -> f64, t: f64| {
+        attempts
+            .iter()
+            .filter_map(|a| nearest(&a.records, t).map(f))
+            .sum::<f64>()
+            / n
+    };
+    let (mean_height, mean_radius, mean_tau0a) = if failure.is_none() {
+        (
+            times.iter().map(|&t| mean(&|r| r.height, t)).collect(),
+            times.iter().map(|&t| mean(&|r| r.radius_2d, t)).collect(),
+            attempts
+                .iter()
+                .filter_map(|a| a.records.last().map(|r| r.tau0a))
+                .sum::<f64>()
+                / n,
+        )
+    } else {
+        (Vec::new(), Vec::new(), f64::NAN)
+    };
+    Outcome {
+        device: rung.device,
+        setting: rung.setting.clone(),
+        wall_seconds: attempts.iter().map(|a| a.wall_seconds).sum::<f64>() / n,
+        steps: attempts.iter().map(|a| a.steps).max().unwrap_or(0),
+        seeds: attempts.len(),
+        failure,
+        largest_inertial_number: attempts
+            .iter()
+            .map(|a| a.largest_inertial_number)
+            .fold(0.0, f64::max),
+        height_errors: Vec::new(),
+        radius_errors: Vec::new(),
+        tau0a_error: f64::NAN,
+        error: f64::NAN,
+        mean_height,
+        mean_radius,
+        mean_tau0a,
+        records: attempts.into_iter().map(|a| a.records).collect(),
+    }
+}
+
+/// The standard error of the reference's seed mean, relative, the largest
+/// over H and R_2D at `times`: differences below it are noise.
+fn noise_floor(reference: &Outcome, times: &[f64]) -> f64 {
+    let n = reference.records.len();
+    if n < 2 {
+        return 0.0;
+    }
+    let mut worst = 0.0f64;
+    for (k, &t) in times.iter().enumerate() {
+        for (f, mean) in [
+            (
+                &(|r: &Record| r.height) as &dyn Fn(&Record) -> f64,
+                reference.mean_height[k],
+            ),
+            (&|r: &Record| r.radius_2d, reference.mean_radius[k]),
+        ] {
+            let var = reference
+                .records
+                .iter()
+                .filter_map(|rs| nearest(rs, t).map(f))
+                .map(|x| (x - mean).powi(2))
+                .sum::<f64>()
+                / (n - 1) as f64;
+            worst = worst.max((var / n as f64).sqrt() / mean);
+        }
+    }
+    worst
+}
+
+fn nearest(records: &[Record], time: f64) -> Option<&Record> {
+    records
+        .iter()
+        .min_by(|a, b| (a.time - time).abs().total_cmp(&(b.time - time).abs()))
+}
+
+/// Run the ladder and write the chart, the table and the JSON.
+pub fn run(args: &Args) -> Result<()> {
+    let mut base = if Scene::BUILTIN.contains(&args.scene.as_str()) {
+        Scene::builtin(&args.scene)?
+    } else {
+        Scene::from_toml(
+            &std::fs::read_to_string(&args.scene).with_context(|| args.scene.clone())?,
+        )?
+    };
+    if let Some(d) = args.duration {
+        base.run.duration = d;
+    }
+    // Eight records per run, at the same eruption times in every rung.
+    base.run.output_interval = base.run.duration / 8.0;
+    let mut reference = base.clone();
+    reference.run.mass_scaling = args
+        .reference_mass_scaling
+        .unwrap_or((base.run.mass_scaling / 10.0).max(1.0));
+    reference.run.time_compression = 1.0;
+    reference.run.time_step_fraction = args.reference_step_fraction;
+    let rungs = ladder(&base, &reference);
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out/tradeoff").join(&base.name));
+    std::fs::create_dir_all(&out)?;
+    println!(
+        "{}: {} rungs to {:.0} s, {} at once",
+        base.name,
+        rungs.len(),
+        base.run.duration,
+        args.jobs
+    );
+    let duration = base.run.duration;
+    let times = [0.25 * duration, 0.5 * duration, duration];
+    // A shared queue of (rung, seed), the reference first (the longest).
+    let jobs: Vec<(usize, u64)> = (0..rungs.len())
+        .flat_map(|k| (0..args.seeds.max(1)).map(move |j| (k, j)))
+        .collect();
+    let next = Mutex::new(0usize);
+    let results: Mutex<Vec<Vec<Attempt>>> =
+        Mutex::new((0..rungs.len()).map(|_| Vec::new()).collect());
+    std::thread::scope(|scope| -> Result<()> {
+        let mut handles = Vec::new();
+        for _ in 0..args.jobs.max(1) {
+            handles.push(scope.spawn(|| -> Result<()> {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+                loop {
+                    let job = {
+                        let mut n = next.lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
+                        let job = jobs.get(*n).copied();
+                        *n += 1;
+                        job
+                    };
+                    let Some((k, seed)) = job else {
+                        return Ok(());
+                    };
+                    let rung = &rungs[k];
+                    let mut scene = rung.scene.clone();
+                    scene.particles.seed = scene.particles.seed.wrapping_add(seed);
+                    let a = pool.install(|| attempt(&scene));
+                    println!(
+                        "  {:<17} {:<34} seed +{seed} {:>8.1} s wall {}",
+                        rung.device,
+                        rung.setting,
+                        a.wall_seconds,
+                        a.failure.as_deref().unwrap_or("")
+                    );
+                    results.lock().map_err(|_| anyhow::anyhow!("poisoned"))?[k].push(a);
+                }
+            }));
+        }
+        for h in handles {
+            h.join()
+                .map_err(|_| anyhow::anyhow!("a worker panicked"))??;
+        }
+        Ok(())
+    })?;
+    let mut outcomes: Vec<Outcome> = results
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("poisoned"))?
+        .into_iter()
+        .zip(&rungs)
+        .map(|(attempts, rung)| gather(rung, attempts, &times))
+        .collect();
+    anyhow::ensure!(
+        outcomes[0].failure.is_none(),
+        "the reference did not finish: {:?}",
+        outcomes[0].failure
+    );
+    let (h_ref, r_ref, tau_ref) = (
+        outcomes[0].mean_height.clone(),
+        outcomes[0].mean_radius.clone(),
+        outcomes[0].mean_tau0a,
+    );
+    let noise = noise_floor(&outcomes[0], &times);
+    for o in &mut outcomes {
+        if o.failure.is_some() {
+            continue;
+        }
+        o.height_errors = o
+            .mean_height
+            .iter()
+            .zip(&h_ref)
+            .map(|(a, r)| a / r - 1.0)
+            .collect();
+        o.radius_errors = o
+            .mean_radius
+            .iter()
+            .zip(&r_ref)
+            .map(|(a, r)| a / r - 1.0)
+            .collect();
+        o.tau0a_error = o.mean_tau0a / tau_ref - 1.0;
+        o.error = o
+            .height_errors
+            .iter()
+            .chain(&o.radius_errors)
+            .map(|e| e.abs())
+            .fold(0.0, f64::max);
+    }
+    let reference_wall = outcomes[0].wall_seconds;
+    std::fs::write(
+        out.join("tradeoff.json"),
+        serde_json::to_string_pretty(&outcomes)?,
+    )?;
+    std::fs::write(
+        out.join("tradeoff.md"),
+        table(&base, &outcomes, reference_wall, &times, noise),
+    )?;
+    for ext in ["svg", "png"] {
+        let path = out.join(format!("tradeoff.{ext}"));
+        if ext == "svg" {
+            chart(
+                SVGBackend::new(&path, (1000, 650)).into_drawing_area(),
+                &base,
+                &outcomes,
+                noise,
+            )?;
+        } else {
+            chart(
+                BitMapBackend::new(&path, (1000, 650)).into_drawing_area(),
+                &base,
+                &outcomes,
+                noise,
+            )?;
+        }
+    }
+    println!("wrote {}", out.display());
+    print!("{}", table(&base, &outcomes, reference_wall, &times, noise));
+    Ok(())
+}
+
+fn table(
+    base: &Scene,
+    outcomes: &[Outcome],
+    reference_wall: f64,
+    times: &[f64],
+    noise: f64,
+) -> String {
+    let mut s = format!(
+        "| device | setting | wall (s) | speed-up | H error at {} s | R_2D error | τ₀ₐ error | largest I | outcome |\n|---|---|---|---|---|---|---|---|---|\n",
+        times
+            .iter()
+            .map(|t| format!("{t:.0}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let pct = |v: &[f64]| {
+        v.iter()
+            .map(|e| format!("{:+.1} %", 100.0 * e))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    for o in outcomes {
+        s.push_str(&format!(
+            "| {} | {} | {:.1} | {} | {} | {} | {} | {:.2e} | {} |\n",
+            o.device,
+            o.setting,
+            o.wall_seconds,
+            if o.failure.is_none() {
+                format!("{:.1}×", reference_wall / o.wall_seconds.max(1e-9))
+            } else {
+                String::new()
+            },
+            pct(&o.height_errors),
+            pct(&o.radius_errors),
+            if o.tau0a_error.is_finite() {
+                format!("{:+.1} %", 100.0 * o.tau0a_error)
+            } else {
+                String::new()
+            },
+            o.largest_inertial_number,
+            o.failure
+                .as_deref()
+                .map_or("ran".to_string(), |f| f.replace('|', "/"))
+        ));
+    }
+    s.push_str(&format!(
+        "\nScene `{}`, to {:.0} s of eruption; each device moved alone from the reference; errors are those of the {}-seed means against the reference's, at the same eruption times; wall times are per run, one thread, runs side by side. Noise floor (standard error of the reference's seed mean, largest over H and R_2D): {:.1} %.\n",
+        base.name,
+        base.run.duration,
+        outcomes.first().map_or(0, |o| o.seeds),
+        100.0 * noise
+    ));
+    s
+}
+
+fn chart<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    base: &Scene,
+    outcomes: &[Outcome],
+    noise: f64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let walls = outcomes.iter().map(|o| o.wall_seconds.max(1e-3));
+    let (w0, w1) = walls.fold((f64::MAX, 0.0f64), |(a, b), w| (a.min(w), b.max(w)));
+    let top = 100.0;
+    let floor = 0.1;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{}: wall time against error (H, R_2D vs the reference)",
+                base.name
+            ),
+            ("sans-serif", 20),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(
+            (w0 / 1.5..w1 * 1.5).log_scale(),
+            (floor..top * 2.0).log_scale(),
+        )?;
+    chart
+        .configure_mesh()
+        .x_desc("wall time (s, one thread)")
+        .y_desc("largest |error| in H and R_2D (%); failed rungs at the top")
+        .draw()?;
+    let devices = [
+        ("mass scaling", RED),
+        ("time compression", BLUE),
+        ("time step", RGBColor(0, 150, 0)),
+        ("softer contacts", MAGENTA),
+        ("skin", RGBColor(200, 130, 0)),
+    ];
+    let point = |o: &Outcome| {
+        (
+            o.wall_seconds.max(1e-3),
+            if o.failure.is_some() {
+                top * 1.5
+            } else {
+                (100.0 * o.error).clamp(floor * 1.01, top)
+            },
+        )
+    };
+    let reference = &outcomes[0];
+    for (device, colour) in devices {
+        let mut line: Vec<&Outcome> = vec![reference];
+        line.extend(outcomes.iter().filter(|o| o.device == device));
+        let ran: Vec<(f64, f64)> = line
+            .iter()
+            .filter(|o| o.failure.is_none())
+            .map(|o| point(o))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(ran.clone(), colour.stroke_width(2)))?
+            .label(device)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+        chart.draw_series(ran.iter().map(|&p| Circle::new(p, 4, colour.filled())))?;
+        for o in line.iter().filter(|o| o.failure.is_some()) {
+            let p = point(o);
+            chart.draw_series(std::iter::once(Cross::new(p, 7, colour.stroke_width(3))))?;
+            let why = o.failure.as_deref().unwrap_or("");
+            let short = if why.contains("quasi-static") {
+                "not quasi-static"
+            } else if why.contains("refused") || why.contains("invalid") {
+                "refused"
+            } else {
+                "blew up"
+            };
+            chart.draw_series(std::iter::once(Text::new(
+                format!("{} {short}", o.setting),
+                (p.0, p.1 * 1.15),
+                ("sans-serif", 12).into_font().color(&colour),
+            )))?;
+        }
+    }
+    if noise > 0.0 {
+        let y = (100.0 * noise).max(floor * 1.01);
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(w0 / 1.5, y), (w1 * 1.5, y)],
+                6,
+                4,
+                BLACK.stroke_width(1),
+            ))?
+            .label("noise floor: standard error of the reference's seed mean")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    }
+    if let Some(d) = outcomes.iter().find(|o| o.device == "scene defaults") {
+        let p = point(d);
+        chart
+            .draw_series(std::iter::once(TriangleMarker::new(p, 9, BLACK.filled())))?
+            .label(format!("scene defaults ({})", d.setting))
+            .legend(|(x, y)| TriangleMarker::new((x + 10, y), 7, BLACK.filled()));
+    }
+    chart
+        .draw_series(std::iter::once(Circle::new(point(reference), 7, BLACK)))?
+        .label(format!("reference ({})", reference.setting))
+        .legend(|(x, y)| Circle::new((x + 10, y), 6, BLACK));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
