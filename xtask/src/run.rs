@@ -102,6 +102,10 @@ pub fn run(args: &Args) -> Result<()> {
     for picture in ["dome.svg", "dome.png"] {
         output::write_snapshot(&out.join(picture), &sim).map_err(|e| anyhow::anyhow!("{e}"))?;
     }
+    for picture in ["dome_strain_rate.svg", "dome_strain_rate.png"] {
+        output::write_snapshot_coloured(&out.join(picture), &sim, output::Colouring::StrainRate)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
     if let Some(r) = sim.records().last() {
         println!(
             "scene {}: t = {:.0} s in {wall:.1} s wall, {} steps",

@@ -19,9 +19,29 @@ pub fn write_time_series(
     Ok(())
 }
 
+/// How the disks of a picture are coloured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Colouring {
+    /// Core red, talus yellow, as in the paper.
+    State,
+    /// Each disk's strain rate ([`Simulation::strain_rates`]) on a viridis
+    /// scale, logarithmic from 10⁻⁷ to 10⁻² s⁻¹ (the paper's Fig. 5 spans
+    /// 10⁻⁶–10⁻³); disks without neighbours grey.
+    StrainRate,
+}
+
 /// Draw the dome, core red and talus yellow (as in the paper), with the
 /// floor and conduit walls: SVG if `path` ends in `.svg`, PNG otherwise.
 pub fn write_snapshot(path: &Path, sim: &Simulation) -> Result<(), Box<dyn std::error::Error>> {
+    write_snapshot_coloured(path, sim, Colouring::State)
+}
+
+/// [`write_snapshot`] with a choice of colouring.
+pub fn write_snapshot_coloured(
+    path: &Path,
+    sim: &Simulation,
+    colouring: Colouring,
+) -> Result<(), Box<dyn std::error::Error>> {
     let g = sim.scene().geometry;
     let top = sim
         .engine()
@@ -49,12 +69,14 @@ pub fn write_snapshot(path: &Path, sim: &Simulation) -> Result<(), Box<dyn std::
             SVGBackend::new(path, (width, height)).into_drawing_area(),
             sim,
             &frame,
+            colouring,
         )
     } else {
         draw(
             BitMapBackend::new(path, (width, height)).into_drawing_area(),
             sim,
             &frame,
+            colouring,
         )
     }
 }
@@ -72,6 +94,7 @@ fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     sim: &Simulation,
     f: &Frame,
+    colouring: Colouring,
 ) -> Result<(), Box<dyn std::error::Error>>
 where
     DB::ErrorType: 'static,
@@ -79,16 +102,26 @@ where
     let g = sim.scene().geometry;
     let bodies = sim.engine().particles().bodies();
     root.fill(&WHITE)?;
-    let caption =
-        match sim.records().last() {
-            Some(r) => {
-                format!(
-            "{}: t = {:.0} s, H = {:.1} m, R_2D = {:.1} m, core {} (red), talus {} (yellow)",
-            sim.scene().name, r.time, r.height, r.radius_2d, r.core, r.talus
-        )
-            }
-            None => sim.scene().name.clone(),
-        };
+    let legend = match colouring {
+        Colouring::State => "core red, talus yellow",
+        Colouring::StrainRate => "strain rate, log scale 1e-7 (dark) to 1e-2 1/s (yellow)",
+    };
+    let caption = match sim.records().last() {
+        Some(r) => format!(
+            "{}: t = {:.0} s, H = {:.1} m, R_2D = {:.1} m, core {}, talus {}; {legend}",
+            sim.scene().name,
+            r.time,
+            r.height,
+            r.radius_2d,
+            r.core,
+            r.talus
+        ),
+        None => sim.scene().name.clone(),
+    };
+    let rates = match colouring {
+        Colouring::StrainRate => sim.strain_rates(),
+        Colouring::State => Vec::new(),
+    };
     let mut chart = ChartBuilder::on(&root)
         .caption(caption, ("sans-serif", 18))
         .margin(10)
@@ -101,18 +134,31 @@ where
         .y_desc("y (m)")
         .draw()?;
     let scale = (f.width as f64 - 60.0) / (f.x1 - f.x0);
-    chart.draw_series(bodies.iter().filter(|b| b.position.y > f.y0).map(|b| {
-        let colour = if b.material == CORE {
-            RGBColor(200, 30, 30)
-        } else {
-            RGBColor(240, 200, 40)
-        };
-        Circle::new(
-            (b.position.x, b.position.y),
-            (b.radius * scale).max(1.0) as i32,
-            colour.filled(),
-        )
-    }))?;
+    chart.draw_series(
+        bodies
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| b.position.y > f.y0)
+            .map(|(i, b)| {
+                let colour = match colouring {
+                    Colouring::State if b.material == CORE => RGBColor(200, 30, 30),
+                    Colouring::State => RGBColor(240, 200, 40),
+                    Colouring::StrainRate => match rates.get(i) {
+                        Some(&r) if r.is_finite() => ViridisRGB::get_color_normalized(
+                            r.max(1e-12).log10().clamp(-7.0, -2.0),
+                            -7.0,
+                            -2.0,
+                        ),
+                        _ => RGBColor(160, 160, 160),
+                    },
+                };
+                Circle::new(
+                    (b.position.x, b.position.y),
+                    (b.radius * scale).max(1.0) as i32,
+                    colour.filled(),
+                )
+            }),
+    )?;
     let half = 0.5 * g.conduit_width;
     for wall in [
         vec![(f.x0, 0.0), (-half, 0.0), (-half, f.y0)],
@@ -126,7 +172,9 @@ where
 
 /// Write the disks as a VTK XML unstructured grid (`.vtu`, for ParaView):
 /// one vertex per disk at `(x, y, 0)`, with point data `radius` (m),
-/// `state` (0 core, 1 talus), `velocity` (m/s, half-step) and `id`.
+/// `state` (0 core, 1 talus), `velocity` (m/s, half-step, mechanical
+/// time), `strain_rate` (1/s of eruption time, NaN without neighbours) and
+/// `id`.
 pub fn write_vtu(path: &Path, sim: &Simulation) -> Result<(), Box<dyn std::error::Error>> {
     use vtkio::model::{
         Attribute, Attributes, ByteOrder, CellType, Cells, DataSet, UnstructuredGridPiece, Version,
@@ -164,6 +212,7 @@ pub fn write_vtu(path: &Path, sim: &Simulation) -> Result<(), Box<dyn std::error
                         .flat_map(|b| [b.velocity.x, b.velocity.y, 0.0])
                         .collect::<Vec<f64>>(),
                 ),
+                Attribute::scalars("strain_rate", 1).with_data(sim.strain_rates()),
                 Attribute::scalars("id", 1).with_data(p.id().to_vec()),
             ],
             cell: Vec::new(),

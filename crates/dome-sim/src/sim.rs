@@ -533,6 +533,35 @@ impl Simulation {
         }
     }
 
+    /// Each disk's strain rate (1/s of eruption time): its speed relative to
+    /// the mean of its near neighbours (the neighbour list's candidates, so
+    /// bonded neighbours a gap apart count), over its diameter, divided by
+    /// the time compression. NaN for a disk with no neighbour.
+    pub fn strain_rates(&self) -> Vec<f64> {
+        let bodies = self.engine.particles().bodies();
+        let mut sum = vec![DVec2::ZERO; bodies.len()];
+        let mut count = vec![0u32; bodies.len()];
+        for (i, j) in self.engine.neighbour_pairs() {
+            sum[i] += bodies[j].velocity;
+            sum[j] += bodies[i].velocity;
+            count[i] += 1;
+            count[j] += 1;
+        }
+        let c = self.scene.run.time_compression;
+        bodies
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                if count[i] == 0 {
+                    f64::NAN
+                } else {
+                    let relative = b.velocity - sum[i] / f64::from(count[i]);
+                    relative.length() / (2.0 * b.radius) / c
+                }
+            })
+            .collect()
+    }
+
     /// The inertial number of the extrusion, `I = γ̇ d √(ρ s / p)` (MiDi
     /// 2004), at this moment: `γ̇ = c v / L` the shear the feeding imposes
     /// across the conduit (ascent speed `v` of the history, played `c` times

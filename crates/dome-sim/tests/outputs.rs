@@ -31,7 +31,14 @@ fn outputs_are_written_and_the_vtu_reads_back() {
             _ => None,
         })
         .collect();
-    assert_eq!(names, ["radius", "state", "velocity", "id"]);
+    assert_eq!(names, ["radius", "state", "velocity", "strain_rate", "id"]);
+    // Every disk of the packed conduit and the young dome has neighbours.
+    let rates = sim.strain_rates();
+    assert_eq!(rates.len(), n);
+    assert!(
+        rates.iter().all(|r| r.is_finite() && *r >= 0.0),
+        "{rates:?}"
+    );
     output::write_pvd(&dir.join("dome.pvd"), &[(120.0, "dome.vtu".into())]).unwrap();
     assert!(std::fs::read_to_string(dir.join("dome.pvd"))
         .unwrap()
@@ -43,6 +50,9 @@ fn outputs_are_written_and_the_vtu_reads_back() {
     for picture in ["dome.svg", "dome.png"] {
         output::write_snapshot(&dir.join(picture), &sim).unwrap();
         assert!(std::fs::metadata(dir.join(picture)).unwrap().len() > 1000);
+        let coloured = dir.join(format!("rate_{picture}"));
+        output::write_snapshot_coloured(&coloured, &sim, output::Colouring::StrainRate).unwrap();
+        assert!(std::fs::metadata(&coloured).unwrap().len() > 1000);
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
