@@ -357,6 +357,17 @@ impl PressureMean {
     pub fn mean(&self) -> &[f64] {
         &self.mean
     }
+
+    /// Follow a removal of particles: `keep[i]` false for each removed one;
+    /// the others keep their means, in order.
+    pub fn retain(&mut self, keep: &[bool]) {
+        let mut k = 0;
+        self.mean.retain(|_| {
+            let kept = keep.get(k).copied().unwrap_or(true);
+            k += 1;
+            kept
+        });
+    }
 }
 
 #[cfg(test)]

@@ -42,7 +42,7 @@ pub fn write_snapshot_coloured(
     sim: &Simulation,
     colouring: Colouring,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let g = sim.scene().geometry;
+    let g = &sim.scene().geometry;
     let top = sim
         .engine()
         .particles()
@@ -99,7 +99,7 @@ fn draw<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let g = sim.scene().geometry;
+    let g = &sim.scene().geometry;
     let bodies = sim.engine().particles().bodies();
     root.fill(&WHITE)?;
     let legend = match colouring {
@@ -159,11 +159,7 @@ where
                 )
             }),
     )?;
-    let half = 0.5 * g.conduit_width;
-    for wall in [
-        vec![(f.x0, 0.0), (-half, 0.0), (-half, f.y0)],
-        vec![(half, f.y0), (half, 0.0), (f.x1, 0.0)],
-    ] {
+    for wall in g.walls(f.y0) {
         chart.draw_series(LineSeries::new(wall, BLACK.stroke_width(2)))?;
     }
     root.present()?;

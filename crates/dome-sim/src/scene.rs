@@ -24,13 +24,16 @@ pub struct Scene {
     pub feeding: FlowHistory,
     /// The core→talus rule.
     pub phase: PhaseSettings,
+    /// Regions filled with disks at the start (`[[regions]]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub regions: Vec<Region>,
     /// Duration, step and outputs.
     pub run: RunSettings,
 }
 
 /// Floor and conduit (MODEL.md §2). The conduit axis is at x = 0 and the
 /// floor at y = 0.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Geometry {
     /// Floor extent each side of the axis (m).
@@ -42,6 +45,109 @@ pub struct Geometry {
     /// Equivalent 3D conduit radius `r` (m): the out-of-plane width of every
     /// disk is `w_c = π r² / L` (Eq. A.12).
     pub conduit_radius_3d: f64,
+    /// Floor topography: `[x, y]` vertices (m), x increasing, spanning the
+    /// floor; the floor is this polyline, cut by the conduit, whose walls
+    /// drop from where it crosses `x = ±L/2`. Absent: flat at y = 0. The
+    /// conduit is modelled below y = 0, so the vent should stay near it;
+    /// dome heights, the profile and the phase rule's "above the floor"
+    /// are measured from the local floor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub topography: Option<Vec<[f64; 2]>>,
+}
+
+impl Geometry {
+    /// The floor and conduit walls as two polylines `(x, y)` (m): from the
+    /// left end of the floor to the left conduit wall's foot at `bottom`,
+    /// and from the right wall's foot to the right end.
+    pub fn walls(&self, bottom: f64) -> [Vec<(f64, f64)>; 2] {
+        let half = 0.5 * self.conduit_width;
+        let w = self.floor_half_width;
+        let vertices = self.topography.iter().flatten();
+        let mut left = vec![(-w, self.floor_height(-w))];
+        left.extend(
+            vertices
+                .clone()
+                .filter(|p| p[0] > -w && p[0] < -half)
+                .map(|p| (p[0], p[1])),
+        );
+        left.extend([(-half, self.floor_height(-half)), (-half, bottom)]);
+        let mut right = vec![(half, bottom), (half, self.floor_height(half))];
+        right.extend(
+            vertices
+                .filter(|p| p[0] > half && p[0] < w)
+                .map(|p| (p[0], p[1])),
+        );
+        right.push((w, self.floor_height(w)));
+        [left, right]
+    }
+
+    /// The floor's height (m) at `x`: the topography, linear between
+    /// vertices and flat beyond them, or 0.
+    pub fn floor_height(&self, x: f64) -> f64 {
+        let Some(points) = &self.topography else {
+            return 0.0;
+        };
+        match points.iter().position(|p| p[0] >= x) {
+            None => points.last().map_or(0.0, |p| p[1]),
+            Some(0) => points[0][1],
+            Some(k) => {
+                let (a, b) = (points[k - 1], points[k]);
+                a[1] + (b[1] - a[1]) * (x - a[0]) / (b[0] - a[0])
+            }
+        }
+    }
+}
+
+/// A region packed with disks of one material at the start: a rectangle or
+/// a polygon, filled on a hexagonal lattice of pitch `2R(1 + spread)`
+/// (radii drawn as the conduit's), so no two disks overlap. Scenes other
+/// than domes are built from these: a granular column, a slump test, a
+/// pre-existing dome.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    /// `"core"` (bonded to its core neighbours) or `"talus"`.
+    pub material: RegionMaterial,
+    /// Lower-left and upper-right corners `[x0, y0, x1, y1]` (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rectangle: Option<[f64; 4]>,
+    /// Polygon vertices `[x, y]` (m), in order, at least 3.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polygon: Option<Vec<[f64; 2]>>,
+}
+
+/// The material a region is filled with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RegionMaterial {
+    /// Bonded magma.
+    Core,
+    /// Unbonded talus.
+    Talus,
+}
+
+impl Region {
+    /// The region as a polygon (m).
+    pub fn vertices(&self) -> Vec<[f64; 2]> {
+        match (&self.rectangle, &self.polygon) {
+            (Some([x0, y0, x1, y1]), _) => vec![[*x0, *y0], [*x1, *y0], [*x1, *y1], [*x0, *y1]],
+            (None, Some(p)) => p.clone(),
+            (None, None) => Vec::new(),
+        }
+    }
+
+    /// Whether `(x, y)` is inside (even–odd rule).
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        let v = self.vertices();
+        let mut inside = false;
+        for k in 0..v.len() {
+            let (a, b) = (v[k], v[(k + 1) % v.len()]);
+            if (a[1] > y) != (b[1] > y) && x < a[0] + (y - a[1]) * (b[0] - a[0]) / (b[1] - a[1]) {
+                inside = !inside;
+            }
+        }
+        inside
+    }
 }
 
 /// One material's mechanics.
@@ -348,6 +454,85 @@ impl Scene {
                 allowed:
                     "more than half the conduit width (the floor and conduit walls would overlap)",
             });
+        }
+        if let Some(points) = &g.topography {
+            if points.len() < 2 {
+                return Err(SceneError::InvalidValue {
+                    field: "geometry.topography",
+                    value: points.len() as f64,
+                    allowed: "at least 2 vertices",
+                });
+            }
+            for p in points {
+                for v in p {
+                    if !v.is_finite() {
+                        return Err(SceneError::InvalidValue {
+                            field: "geometry.topography",
+                            value: *v,
+                            allowed: "finite coordinates (m)",
+                        });
+                    }
+                }
+            }
+            for w in points.windows(2) {
+                if w[1][0] <= w[0][0] {
+                    return Err(SceneError::InvalidValue {
+                        field: "geometry.topography",
+                        value: w[1][0],
+                        allowed: "x strictly increasing",
+                    });
+                }
+            }
+            let (first, last) = (points[0][0], points[points.len() - 1][0]);
+            if first > -0.5 * g.conduit_width || last < 0.5 * g.conduit_width {
+                return Err(SceneError::InvalidValue {
+                    field: "geometry.topography",
+                    value: if first > -0.5 * g.conduit_width {
+                        first
+                    } else {
+                        last
+                    },
+                    allowed: "vertices on both sides of the conduit (x < -L/2 and x > L/2)",
+                });
+            }
+        }
+        for region in &self.regions {
+            match (&region.rectangle, &region.polygon) {
+                (Some([x0, y0, x1, y1]), None) => {
+                    for v in [x0, y0, x1, y1] {
+                        if !v.is_finite() {
+                            return Err(SceneError::InvalidValue {
+                                field: "regions.rectangle",
+                                value: *v,
+                                allowed: "finite coordinates (m)",
+                            });
+                        }
+                    }
+                    if x1 <= x0 || y1 <= y0 {
+                        return Err(SceneError::InvalidValue {
+                            field: "regions.rectangle",
+                            value: (x1 - x0).min(y1 - y0),
+                            allowed: "[x0, y0, x1, y1] with x1 > x0 and y1 > y0",
+                        });
+                    }
+                }
+                (None, Some(p)) => {
+                    if p.len() < 3 || p.iter().flatten().any(|v| !v.is_finite()) {
+                        return Err(SceneError::InvalidValue {
+                            field: "regions.polygon",
+                            value: p.len() as f64,
+                            allowed: "at least 3 vertices with finite coordinates (m)",
+                        });
+                    }
+                }
+                _ => {
+                    return Err(SceneError::InvalidValue {
+                        field: "regions",
+                        value: f64::NAN,
+                        allowed: "exactly one of rectangle and polygon per region",
+                    })
+                }
+            }
         }
         let materials = [
             (

@@ -10,7 +10,7 @@ use dome_phase::{max_compressive_stress, PhaseRule, PressureMean};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
-use crate::scene::{Mixing, Scene, StressReading};
+use crate::scene::{Mixing, RegionMaterial, Scene, StressReading};
 
 /// First bytes of a checkpoint.
 const CHECKPOINT_MAGIC: &[u8; 8] = b"DOMESIM\0";
@@ -66,6 +66,9 @@ pub struct Record {
     pub inertial_number: f64,
     /// Steps taken.
     pub step: u64,
+    /// Disks removed so far because they fell off an end of the floor.
+    #[serde(default)]
+    pub removed: usize,
 }
 
 /// A dome simulation built from a [`Scene`].
@@ -99,6 +102,8 @@ pub struct Simulation {
     quasi_static_warned: bool,
     /// The largest inertial number since the last record.
     inertial_peak: f64,
+    /// Disks removed after falling off an end of the floor.
+    removed: usize,
 }
 
 impl Simulation {
@@ -146,25 +151,14 @@ impl Simulation {
             model.set(CORE as usize, ROCK as usize, unlike)?;
         }
         let mut engine = Engine::new(config, model)?;
-        let g = scene.geometry;
-        let half = 0.5 * g.conduit_width;
+        let g = scene.geometry.clone();
         let depth = g.conduit_depth;
-        engine.add_wall(Wall::polyline(
-            vec![
-                DVec2::new(-g.floor_half_width, 0.0),
-                DVec2::new(-half, 0.0),
-                DVec2::new(-half, -depth - 4.0 * scene.particles.radius),
-            ],
-            ROCK,
-        ))?;
-        engine.add_wall(Wall::polyline(
-            vec![
-                DVec2::new(half, -depth - 4.0 * scene.particles.radius),
-                DVec2::new(half, 0.0),
-                DVec2::new(g.floor_half_width, 0.0),
-            ],
-            ROCK,
-        ))?;
+        // The floor (flat, or the topography) on each side, cut by the
+        // conduit.
+        for wall in g.walls(-depth - 4.0 * scene.particles.radius) {
+            let vertices = wall.into_iter().map(|(x, y)| DVec2::new(x, y)).collect();
+            engine.add_wall(Wall::polyline(vertices, ROCK))?;
+        }
         let r = scene.particles.radius;
         let spacing = 2.0 * r * (1.0 + scene.particles.spread);
         let row_height = spacing;
@@ -201,6 +195,7 @@ impl Simulation {
             pressure_mean: PressureMean::new(scene.phase.smoothing_checks),
             quasi_static_warned: false,
             inertial_peak: 0.0,
+            removed: 0,
             piston: Vec::new(),
             piston_y: -depth,
             travel: 0.0,
@@ -217,18 +212,121 @@ impl Simulation {
         for k in 1..rows {
             sim.add_row(-depth + k as f64 * row_height, false)?;
         }
+        sim.fill_regions()?;
         sim.bonds
             .bond_neighbours(&mut sim.engine, sim.scene.bonds.reach_ratio)?;
         Ok(sim)
     }
 
+    /// Remove the disks that fell off an end of the floor (beyond it, and
+    /// more than two diameters below its end): they have left the model,
+    /// and would otherwise fall until the blow-up check stops the run.
+    fn remove_fallen(&mut self) -> Result<(), SimError> {
+        let g = &self.scene.geometry;
+        let w = g.floor_half_width;
+        let (left, right) = (g.floor_height(-w), g.floor_height(w));
+        let margin = 4.0 * self.scene.particles.radius;
+        let keep: Vec<bool> = self
+            .engine
+            .particles()
+            .bodies()
+            .iter()
+            .map(|b| {
+                let x = b.position.x;
+                !((x < -w && b.position.y < left - margin)
+                    || (x > w && b.position.y < right - margin))
+            })
+            .collect();
+        let gone = keep.iter().filter(|k| !**k).count();
+        if gone == 0 {
+            return Ok(());
+        }
+        self.engine.remove_particles(|i, _| !keep[i]);
+        self.bonds.retain_particles(&keep);
+        self.pressure_mean.retain(&keep);
+        let mut new_index = Vec::with_capacity(keep.len());
+        let mut k = 0;
+        for &kept in &keep {
+            new_index.push(k);
+            k += usize::from(kept);
+        }
+        for i in &mut self.piston {
+            *i = new_index[*i];
+        }
+        if self.removed == 0 {
+            self.events.push((
+                self.time(),
+                "disks fell off an end of the floor and were removed (a wider floor keeps them)"
+                    .to_string(),
+            ));
+        }
+        self.removed += gone;
+        Ok(())
+    }
+
+    /// Pack each region on a hexagonal lattice of pitch `2R(1 + spread)`:
+    /// a disk wherever its centre is inside the region, its whole disk
+    /// above the floor, and it clears every disk already placed.
+    fn fill_regions(&mut self) -> Result<(), SimError> {
+        let p = self.scene.particles;
+        let pitch = 2.0 * p.radius * (1.0 + p.spread);
+        let row = pitch * 3f64.sqrt() / 2.0;
+        for region in self.scene.regions.clone() {
+            let v = region.vertices();
+            let (x0, x1) = v
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(a, b), q| (a.min(q[0]), b.max(q[0])));
+            let (y0, y1) = v
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(a, b), q| (a.min(q[1]), b.max(q[1])));
+            let (material, density) = match region.material {
+                RegionMaterial::Core => (CORE, self.scene.materials.core.density),
+                RegionMaterial::Talus => (TALUS, self.scene.materials.talus.density),
+            };
+            let existing: Vec<(DVec2, f64)> = self
+                .engine
+                .particles()
+                .bodies()
+                .iter()
+                .map(|b| (b.position, b.radius))
+                .collect();
+            let rows = ((y1 - y0) / row).floor() as usize + 1;
+            let columns = ((x1 - x0) / pitch).floor() as usize + 1;
+            for k in 0..rows {
+                let y = y0 + 0.5 * pitch + k as f64 * row;
+                let shift = if k % 2 == 1 { 0.5 * pitch } else { 0.0 };
+                for j in 0..columns {
+                    let x = x0 + 0.5 * pitch + shift + j as f64 * pitch;
+                    if !region.contains(x, y)
+                        || y - 0.5 * pitch < self.scene.geometry.floor_height(x)
+                    {
+                        continue;
+                    }
+                    let c = DVec2::new(x, y);
+                    if existing
+                        .iter()
+                        .any(|&(q, r)| (q - c).length() < r + 0.5 * pitch)
+                    {
+                        continue;
+                    }
+                    let u = dome_conduit::unit_random(&mut self.rng);
+                    let radius = p.radius * (1.0 + p.spread * (2.0 * u - 1.0));
+                    let spec = ParticleSpec::new(c, radius, density * self.scene.run.mass_scaling)
+                        .with_material(material);
+                    self.engine.add_particle(spec)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// A row of core disks across the conduit at height `y`; fixed and
     /// moving up at the ascent speed if `piston`.
     fn add_row(&mut self, y: f64, piston: bool) -> Result<Vec<usize>, SimError> {
-        let g = self.scene.geometry;
+        let width = self.scene.geometry.conduit_width;
         let p = self.scene.particles;
         let spacing = 2.0 * p.radius * (1.0 + p.spread);
-        let n = ((g.conduit_width - 0.02 * p.radius) / spacing).floor() as usize;
+        let n = ((width - 0.02 * p.radius) / spacing).floor() as usize;
         let x0 = -0.5 * (n as f64 - 1.0) * spacing;
         let density = self.scene.materials.core.density * self.scene.run.mass_scaling;
         let mut added = Vec::with_capacity(n);
@@ -384,10 +482,13 @@ impl Simulation {
     /// at or below the solidus pressure turns to talus.
     pub fn step(&mut self) -> Result<(), SimError> {
         let t = self.time();
-        let g = self.scene.geometry;
+        let (width, depth) = (
+            self.scene.geometry.conduit_width,
+            self.scene.geometry.conduit_depth,
+        );
         // The history at eruption time, played `c` times faster.
         let speed = self.scene.run.time_compression * self.scene.feeding.rate(t)
-            / (g.conduit_width * self.scene.thickness());
+            / (width * self.scene.thickness());
         for &i in &self.piston {
             self.engine
                 .particles_mut()
@@ -397,7 +498,7 @@ impl Simulation {
         let dt = self.engine.time_step().unwrap_or(0.0);
         self.travel += speed * dt;
         self.piston_y += speed * dt;
-        if self.piston_y >= -g.conduit_depth + self.row_height {
+        if self.piston_y >= -depth + self.row_height {
             // Release the piston row into the magma; a new one enters below.
             for &i in &self.piston {
                 self.engine
@@ -409,6 +510,7 @@ impl Simulation {
         }
         if self.engine.steps() % self.scene.phase.interval == 0 {
             self.apply_phase_rule()?;
+            self.remove_fallen()?;
             self.guard()?;
         }
         Ok(())
@@ -440,12 +542,13 @@ impl Simulation {
         self.pressure_mean.update(&local);
         let mean = self.pressure_mean.mean();
         let bodies = self.engine.particles().bodies();
+        let geometry = &self.scene.geometry;
         let turn: Vec<usize> = bodies
             .iter()
             .enumerate()
             .filter(|(i, b)| {
                 b.material == CORE
-                    && b.position.y > b.radius
+                    && b.position.y - geometry.floor_height(b.position.x) > b.radius
                     && !b.fixity.translation
                     && mean[*i] <= self.rule.solidus_pressure
             })
@@ -471,7 +574,7 @@ impl Simulation {
         };
         let solid: f64 = bodies
             .iter()
-            .filter(|b| b.position.y > 0.0)
+            .filter(|b| b.position.y > self.scene.geometry.floor_height(b.position.x))
             .map(|b| std::f64::consts::PI * b.radius * b.radius)
             .sum();
         let fraction = if m.area > 0.0 {
@@ -490,7 +593,8 @@ impl Simulation {
             let f = u - k as f64;
             let next = m.profile.get(k + 1).map_or(m.profile[k].1, |q| q.1);
             let surface = m.profile[k].1 * (1.0 - f) + next * f;
-            *p = weight * (surface - b.position.y).max(0.0);
+            let above_floor = b.position.y - self.scene.geometry.floor_height(b.position.x);
+            *p = weight * (surface - above_floor).max(0.0);
         }
         Ok(out)
     }
@@ -515,12 +619,13 @@ impl Simulation {
             .particles()
             .bodies()
             .iter()
-            .filter(|b| b.position.y + b.radius > 0.0)
             .map(|b| Disk {
                 x: b.position.x,
-                y: b.position.y,
+                // Heights are over the local floor (the topography).
+                y: b.position.y - self.scene.geometry.floor_height(b.position.x),
                 r: b.radius,
             })
+            .filter(|d| d.y + d.r > 0.0)
             .collect();
         if disks.is_empty() {
             return Ok(None);
@@ -572,7 +677,7 @@ impl Simulation {
     /// devices distort is the feed against the dome's relaxation: this
     /// ratio, which grows as `c √s`. Dimensionless.
     pub fn inertial_number(&self) -> f64 {
-        let g = self.scene.geometry;
+        let g = &self.scene.geometry;
         let run = self.scene.run;
         let rho = self.scene.materials.core.density;
         let ascent =
@@ -692,6 +797,7 @@ impl Simulation {
             bonds: self.bonds.len(),
             kinetic_energy: p.kinetic_energy() / s,
             inertial_number: self.inertial_peak,
+            removed: self.removed,
             step: self.engine.steps(),
         })
     }
