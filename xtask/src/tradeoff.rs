@@ -80,8 +80,9 @@ fn ladder(base: &Scene, reference: &Scene) -> Vec<Rung> {
     let mut rungs = vec![Rung {
         device: "reference",
         setting: format!(
-            "s = {:.0e}, c = 1, Δt = {} Δt_crit",
-            reference.run.mass_scaling, reference.run.time_step_fraction
+            "s = {}, c = 1, Δt = {} Δt_crit",
+            number(reference.run.mass_scaling),
+            reference.run.time_step_fraction
         ),
         scene: reference.clone(),
     }];
@@ -96,7 +97,7 @@ fn ladder(base: &Scene, reference: &Scene) -> Vec<Rung> {
     };
     let s0 = reference.run.mass_scaling;
     for k in [10.0, 100.0, 1000.0] {
-        add("mass scaling", format!("s = {:.0e}", s0 * k), &|s| {
+        add("mass scaling", format!("s = {}", number(s0 * k)), &|s| {
             s.run.mass_scaling = s0 * k
         });
     }
@@ -122,12 +123,23 @@ fn ladder(base: &Scene, reference: &Scene) -> Vec<Rung> {
     rungs.push(Rung {
         device: "scene defaults",
         setting: format!(
-            "s = {:.0e}, c = {}, Δt = {} Δt_crit",
-            base.run.mass_scaling, base.run.time_compression, base.run.time_step_fraction
+            "s = {}, c = {}, Δt = {} Δt_crit",
+            number(base.run.mass_scaling),
+            base.run.time_compression,
+            base.run.time_step_fraction
         ),
         scene: base.clone(),
     });
     rungs
+}
+
+/// A setting's value as written: plain below 10⁴, else in e-notation.
+fn number(x: f64) -> String {
+    if x < 1e4 {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
 }
 
 /// One seed of one rung, on the calling thread.
