@@ -11,7 +11,7 @@ use anyhow::{Context, Result};
 use dome_sim::{Record, Scene, Simulation};
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Arguments of `cargo xtask tradeoff`.
 #[derive(clap::Args)]
@@ -40,6 +40,10 @@ pub struct Args {
     /// Output directory (default `out/tradeoff/<scene name>`).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Draw the chart again from the output directory's `tradeoff.json`
+    /// (no runs), with this noise floor (%, from its `tradeoff.md`).
+    #[arg(long)]
+    replot_noise: Option<f64>,
 }
 
 /// One setting of the ladder.
@@ -50,9 +54,9 @@ struct Rung {
 }
 
 /// What a rung gave.
-#[derive(Serialize, Clone)]
+#[derive(Serialize, Deserialize, Clone)]
 struct Outcome {
-    device: &'static str,
+    device: String,
     setting: String,
     wall_seconds: f64,
     steps: u64,
@@ -65,14 +69,17 @@ struct Outcome {
     /// Relative errors against the reference at the comparison times.
     height_errors: Vec<f64>,
     radius_errors: Vec<f64>,
+    #[serde(deserialize_with = "nan_if_null")]
     tau0a_error: f64,
     /// The largest of the height and radius errors (the chart's y).
+    #[serde(deserialize_with = "nan_if_null")]
     error: f64,
     /// Mean H (m) and R_2D (m) over the seeds at the comparison times.
     mean_height: Vec<f64>,
     mean_radius: Vec<f64>,
+    #[serde(deserialize_with = "nan_if_null")]
     mean_tau0a: f64,
-    #[serde(skip)]
+    #[serde(skip, default)]
     records: Vec<Vec<Record>>,
 }
 
@@ -131,6 +138,11 @@ fn ladder(base: &Scene, reference: &Scene) -> Vec<Rung> {
         scene: base.clone(),
     });
     rungs
+}
+
+/// JSON writes NaN as null; read it back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// A setting's value as written: plain below 10⁴, else in e-notation.
@@ -204,7 +216,7 @@ fn gather(rung: &Rung, attempts: Vec<Attempt>, times: &[f64]) -> Outcome {
         (Vec::new(), Vec::new(), f64::NAN)
     };
     Outcome {
-        device: rung.device,
+        device: rung.device.to_string(),
         setting: rung.setting.clone(),
         wall_seconds: attempts.iter().map(|a| a.wall_seconds).sum::<f64>() / n,
         steps: attempts.iter().map(|a| a.steps).max().unwrap_or(0),
@@ -286,6 +298,11 @@ pub fn run(args: &Args) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out/tradeoff").join(&base.name));
     std::fs::create_dir_all(&out)?;
+    if let Some(noise) = args.replot_noise {
+        let outcomes: Vec<Outcome> =
+            serde_json::from_str(&std::fs::read_to_string(out.join("tradeoff.json"))?)?;
+        return charts(&out, &base, &outcomes, noise / 100.0);
+    }
     println!(
         "{}: {} rungs to {:.0} s, {} at once",
         base.name,
@@ -389,26 +406,32 @@ pub fn run(args: &Args) -> Result<()> {
         out.join("tradeoff.md"),
         table(&base, &outcomes, reference_wall, &times, noise),
     )?;
+    charts(&out, &base, &outcomes, noise)?;
+    println!("wrote {}", out.display());
+    print!("{}", table(&base, &outcomes, reference_wall, &times, noise));
+    Ok(())
+}
+
+/// The chart, as SVG and PNG.
+fn charts(out: &std::path::Path, base: &Scene, outcomes: &[Outcome], noise: f64) -> Result<()> {
     for ext in ["svg", "png"] {
         let path = out.join(format!("tradeoff.{ext}"));
         if ext == "svg" {
             chart(
                 SVGBackend::new(&path, (1000, 650)).into_drawing_area(),
-                &base,
-                &outcomes,
+                base,
+                outcomes,
                 noise,
             )?;
         } else {
             chart(
                 BitMapBackend::new(&path, (1000, 650)).into_drawing_area(),
-                &base,
-                &outcomes,
+                base,
+                outcomes,
                 noise,
             )?;
         }
     }
-    println!("wrote {}", out.display());
-    print!("{}", table(&base, &outcomes, reference_wall, &times, noise));
     Ok(())
 }
 
@@ -477,8 +500,14 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
-    let walls = outcomes.iter().map(|o| o.wall_seconds.max(1e-3));
+    // The axis spans the runs that ran; a rung refused or stopped at once
+    // is drawn at its left edge.
+    let walls = outcomes
+        .iter()
+        .filter(|o| o.failure.is_none())
+        .map(|o| o.wall_seconds.max(1e-3));
     let (w0, w1) = walls.fold((f64::MAX, 0.0f64), |(a, b), w| (a.min(w), b.max(w)));
+    let left = w0 / 1.4;
     let top = 100.0;
     let floor = 0.1;
     let mut chart = ChartBuilder::on(&root)
@@ -492,14 +521,11 @@ where
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(70)
-        .build_cartesian_2d(
-            (w0 / 1.5..w1 * 1.5).log_scale(),
-            (floor..top * 2.0).log_scale(),
-        )?;
+        .build_cartesian_2d((left..w1 * 1.5).log_scale(), (floor..top * 2.0).log_scale())?;
     chart
         .configure_mesh()
         .x_desc("wall time (s, one thread)")
-        .y_desc("largest |error| in H and R_2D (%); failed rungs at the top")
+        .y_desc("largest |error| in H and R_2D (%); failed rungs at the top, the reference at the bottom")
         .draw()?;
     let devices = [
         ("mass scaling", RED),
@@ -510,7 +536,7 @@ where
     ];
     let point = |o: &Outcome| {
         (
-            o.wall_seconds.max(1e-3),
+            o.wall_seconds.max(left),
             if o.failure.is_some() {
                 top * 1.5
             } else {
@@ -520,8 +546,7 @@ where
     };
     let reference = &outcomes[0];
     for (device, colour) in devices {
-        let mut line: Vec<&Outcome> = vec![reference];
-        line.extend(outcomes.iter().filter(|o| o.device == device));
+        let line: Vec<&Outcome> = outcomes.iter().filter(|o| o.device == device).collect();
         let ran: Vec<(f64, f64)> = line
             .iter()
             .filter(|o| o.failure.is_none())
@@ -547,7 +572,7 @@ where
             };
             chart.draw_series(std::iter::once(Text::new(
                 format!("{} {short}", o.setting),
-                (p.0, p.1 * 1.15),
+                (p.0 * 1.1, p.1 * 1.15),
                 ("sans-serif", 12).into_font().color(&colour),
             )))?;
         }
@@ -556,7 +581,7 @@ where
         let y = (100.0 * noise).max(floor * 1.01);
         chart
             .draw_series(DashedLineSeries::new(
-                vec![(w0 / 1.5, y), (w1 * 1.5, y)],
+                vec![(left, y), (w1 * 1.5, y)],
                 6,
                 4,
                 BLACK.stroke_width(1),

@@ -190,9 +190,11 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
          below is read from a run's `time_series.csv`; nothing is typed in). \
          The paper's numbers are those of MODEL.md §9. A difference is \
          (project − paper) / paper. Figures: `docs/figures/paper/`.\n\n\
-         Read this with docs/facade.md, \"Why the domes are talus cones\": with the \
-         default readings the model does **not** reproduce the paper's low, \
-         core-filled domes yet, and the tables say by how much.\n",
+         Read this with docs/facade.md (\"Why: what the probes found\"): the \
+         model does **not** yet reproduce the paper's low domes; its flanks \
+         stand at the talus's angle of repose, and the tables say by how \
+         much. The built-in scenes run at mass scaling 10⁴, where the \
+         quasi-static guard warns (docs/speed-accuracy.md).\n",
     );
     let mut missing = Vec::new();
     for &name in EXPERIMENTS {

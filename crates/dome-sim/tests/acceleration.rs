@@ -122,3 +122,28 @@ fn the_inertial_number_grows_as_c_times_the_root_of_s() {
     approx::assert_relative_eq!(i(4.0, 25.0), 4.0 * base, max_relative = 1e-12);
     approx::assert_relative_eq!(i(1.0, 100.0), 2.0 * base, max_relative = 1e-12);
 }
+
+#[test]
+fn the_skin_changes_rebuilds_not_results() {
+    // The list holds every contact and every pair within the bonds' reach
+    // whatever the skin, so a thinner skin only rebuilds more often.
+    let state = |skin: f64| {
+        let mut scene = quick(1.0);
+        scene.run.skin_ratio = skin;
+        let sim = run(scene, 600.0).unwrap();
+        let b = sim.engine().particles().bodies();
+        (
+            b.iter()
+                .map(|b| (b.position.x.to_bits(), b.position.y.to_bits(), b.material))
+                .collect::<Vec<_>>(),
+            sim.records().last().copied(),
+        )
+    };
+    let (thin, thin_record) = state(0.1);
+    let (default, default_record) = state(0.3);
+    assert_eq!(thin_record, default_record);
+    assert!(
+        thin == default,
+        "positions differ between skins 0.1 R and 0.3 R"
+    );
+}
