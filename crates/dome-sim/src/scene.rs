@@ -332,10 +332,11 @@ pub struct RunSettings {
 /// checked at every phase check. It grows as `c √s` with time compression
 /// `c` and mass scaling `s`: gravity-driven motion is only slowed by the
 /// devices, the feed is not, and `I` is the ratio of the two rates. Below
-/// about 1e-3 a granular flow is quasi-static (MiDi 2004); in the quick
-/// scene's ladder (`cargo xtask tradeoff quick`, docs/speed-accuracy.md)
-/// H and R_2D move by 5–20 % from the reference once `I` passes 1e-3 and
-/// by 30–80 % at 5e-3–2e-2. The default warns at 1e-3 and stops at 1e-2.
+/// about 1e-3 a granular flow is quasi-static (MiDi 2004), and the default
+/// warns there and stops at 1e-2. The bounds mark the regime, not an
+/// error: in the quick scene's ladder (`cargo xtask tradeoff quick`,
+/// docs/speed-accuracy.md) H and R_2D already move by 16–25 % from the
+/// reference (I = 2.6e-4) at I = 5e-4–8e-4, and by 35–100 % at 3e-3–8e-3.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct QuasiStatic {
