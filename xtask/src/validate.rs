@@ -197,12 +197,51 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
          quasi-static guard warns (docs/speed-accuracy.md).\n",
     );
     let mut missing = Vec::new();
+    // At a glance: each run's last height against its reference.
+    let mut glance = String::from(
+        "\n## At a glance\n\n| experiment | run to (d) | H (m) | reference H (m) | difference | H / R_2D | core / talus |\n|---|---|---|---|---|---|---|\n",
+    );
     for &name in EXPERIMENTS {
         let Some(run) = figures::load(runs, name)? else {
             missing.push(name);
             continue;
         };
         table_head(&mut out, name, &run);
+        if let Some(r) = run.records.last() {
+            let (reference, what) = match name {
+                "shv_0.6" => (91.0, "91 observed at 23 d"),
+                "shv_0.9" => (107.0, "107 simulated by the paper"),
+                "fig6_endogenous" | "fig6_pelean" => (f64::NAN, "no height given"),
+                _ => (
+                    eq20(
+                        run.scene.bonds.shear_strength,
+                        run.scene.feeding.rate(0.0),
+                        1.0,
+                        r.time,
+                    ),
+                    "Eq. 20",
+                ),
+            };
+            let _ = writeln!(
+                glance,
+                "| {name} | {:.2} | {:.1} | {} | {} | {:.2} | {} / {} |",
+                r.time / DAY,
+                r.height,
+                if reference.is_finite() {
+                    format!("{reference:.1} ({what})")
+                } else {
+                    what.to_string()
+                },
+                if reference.is_finite() {
+                    percent(r.height, reference)
+                } else {
+                    String::new()
+                },
+                r.height / r.radius_2d,
+                r.core,
+                r.talus
+            );
+        }
         let tau = run.scene.bonds.shear_strength;
         match name {
             "fig6_endogenous" | "fig6_pelean" => {
@@ -349,6 +388,9 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
             _ => height_rows(&mut out, &run, tau, "the paper: follows it after < 0.23 d"),
         }
     }
+    // The glance goes after the introduction, before the tables.
+    let intro_end = out.find("\n### ").unwrap_or(out.len());
+    out.insert_str(intro_end, &glance);
     if !missing.is_empty() {
         let _ = writeln!(
             out,
