@@ -218,6 +218,29 @@ impl Simulation {
         Ok(sim)
     }
 
+    /// The step was a fraction of the critical step of the first step's
+    /// contacts; a growing dome gains contacts and bonds, and the critical
+    /// step shrinks (to about half in the quick scene). Past the current
+    /// estimate the run stops with the typed error, before it blows up.
+    fn check_step(&mut self) -> Result<(), SimError> {
+        let Some(dt) = self.engine.time_step() else {
+            return Ok(());
+        };
+        let critical = self.engine.critical_time_step_with(&self.bonds);
+        let max_fraction = self.engine.config().max_step_fraction;
+        if dt > max_fraction * critical {
+            return Err(SimError::Contact(
+                dome_contact::ContactError::UnstableTimeStep {
+                    requested: dt,
+                    critical,
+                    fraction: dt / critical,
+                    max_fraction,
+                },
+            ));
+        }
+        Ok(())
+    }
+
     /// Remove the disks that fell off an end of the floor (beyond it, and
     /// more than two diameters below its end): they have left the model,
     /// and would otherwise fall until the blow-up check stops the run.
@@ -512,6 +535,7 @@ impl Simulation {
             self.apply_phase_rule()?;
             self.remove_fallen()?;
             self.guard()?;
+            self.check_step()?;
         }
         Ok(())
     }

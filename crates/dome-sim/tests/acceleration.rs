@@ -147,3 +147,21 @@ fn the_skin_changes_rebuilds_not_results() {
         "positions differ between skins 0.1 R and 0.3 R"
     );
 }
+
+#[test]
+fn a_step_the_growing_dome_makes_unstable_stops_with_the_typed_error() {
+    // Δt is a fraction of the first step's critical step; the packed,
+    // bonded dome's is about half of it. At the whole of it the run stops
+    // when the current estimate falls below the step, not in a blow-up.
+    let mut scene = quick(1.0);
+    scene.run.time_step_fraction = 1.0;
+    match run(scene, 1800.0) {
+        Err(SimError::Contact(dome_sim::contact::ContactError::UnstableTimeStep {
+            fraction,
+            max_fraction,
+            ..
+        })) => assert!(fraction > max_fraction, "{fraction} {max_fraction}"),
+        Err(other) => panic!("stopped by {other}"),
+        Ok(sim) => panic!("ran to the end: {:?}", sim.records().last()),
+    }
+}
