@@ -130,7 +130,7 @@ fn table_head(out: &mut String, name: &str, run: &Run) {
     let last = run.records.last();
     let _ = writeln!(
         out,
-        "\n### {name}\n\nRun to {:.2} days ({} steps; core {}, talus {}, bonds {} at the end).\n",
+        "\n### {name}\n\n![{name} at the end of its run](figures/paper/{name}_dome.png)\n\nRun to {:.2} days ({} steps; core {}, talus {}, bonds {} at the end).\n",
         last.map_or(0.0, |r| r.time / DAY),
         last.map_or(0, |r| r.step),
         last.map_or(0, |r| r.core),
@@ -207,6 +207,12 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
             continue;
         };
         table_head(&mut out, name, &run);
+        // The run's last picture beside its table.
+        let picture = runs.join(name).join("dome.png");
+        if picture.exists() {
+            std::fs::create_dir_all(figures)?;
+            std::fs::copy(&picture, figures.join(format!("{name}_dome.png")))?;
+        }
         if let Some(r) = run.records.last() {
             let (reference, what) = match name {
                 "shv_0.6" => (91.0, "91 observed at 23 d"),
