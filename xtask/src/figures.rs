@@ -47,6 +47,14 @@ pub fn load(dir: &Path, name: &str) -> Result<Option<Run>> {
     Ok(Some(Run { scene, records }))
 }
 
+/// The runs of `names` that exist in `dir`, in order.
+fn load_all(dir: &Path, names: &[&str]) -> Result<Vec<Run>> {
+    names
+        .iter()
+        .filter_map(|n| load(dir, n).transpose())
+        .collect()
+}
+
 /// How a series is drawn.
 #[derive(Clone, Copy)]
 enum Style {
@@ -214,10 +222,7 @@ fn heights(
     names: &[&str],
     analytic: &[(f64, f64, f64)],
 ) -> Result<(Vec<Series>, usize)> {
-    let runs: Vec<Run> = names
-        .iter()
-        .filter_map(|n| load(dir, n).transpose())
-        .collect::<Result<_>>()?;
+    let runs: Vec<Run> = load_all(dir, names)?;
     let refs: Vec<&Run> = runs.iter().collect();
     let days = span(&refs);
     let mut series: Vec<Series> = runs
@@ -247,10 +252,7 @@ pub fn run(args: &Args) -> Result<()> {
     let mut done = 0;
 
     // Fig. 6: H against R_3D (Eq. 23), with Eq. 16 for the paper's τ₀ₐ band.
-    let fig6: Vec<Run> = ["fig6_endogenous", "fig6_pelean"]
-        .iter()
-        .filter_map(|n| load(dir, n).transpose())
-        .collect::<Result<_>>()?;
+    let fig6: Vec<Run> = load_all(dir, &["fig6_endogenous", "fig6_pelean"])?;
     if fig6.is_empty() {
         missing.push("fig06 (fig6_endogenous, fig6_pelean)");
     } else {
@@ -415,10 +417,7 @@ pub fn run(args: &Args) -> Result<()> {
             ("time (days)", "height H (m)"),
             &series,
         )?;
-        let runs: Vec<Run> = ["shv_0.6", "shv_0.9"]
-            .iter()
-            .filter_map(|n| load(dir, n).transpose())
-            .collect::<Result<_>>()?;
+        let runs: Vec<Run> = load_all(dir, &["shv_0.6", "shv_0.9"])?;
         let days = span(&runs.iter().collect::<Vec<_>>());
         let mut series: Vec<Series> = runs
             .iter()

@@ -36,25 +36,16 @@ pub struct Args {
     figures: PathBuf,
 }
 
-/// The experiments of MODEL.md §9, in the paper's order.
-const EXPERIMENTS: &[&str] = &[
-    "fig6_endogenous",
-    "fig6_pelean",
-    "fig9_s4.8",
-    "fig9_s3.425",
-    "fig9_s1.96",
-    "fig10_tau0.2",
-    "fig10_tau0.6",
-    "fig10_tau0.9",
-    "fig12_radius",
-    "shv_0.6",
-    "shv_0.9",
-];
+/// The experiments of MODEL.md §9, in the paper's order: the built-in
+/// scenes but the quick one.
+fn experiments() -> impl Iterator<Item = &'static str> {
+    Scene::BUILTIN.iter().copied().filter(|n| *n != "quick")
+}
 
 /// Run what is not finished, then report.
 pub fn run(args: &Args) -> Result<()> {
     let names: Vec<String> = if args.only.is_empty() {
-        EXPERIMENTS.iter().map(|s| s.to_string()).collect()
+        experiments().map(str::to_string).collect()
     } else {
         args.only.clone()
     };
@@ -201,7 +192,7 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
     let mut glance = String::from(
         "\n## At a glance\n\n| experiment | run to (d) | H (m) | reference H (m) | difference | H / R_2D | core / talus |\n|---|---|---|---|---|---|---|\n",
     );
-    for &name in EXPERIMENTS {
+    for name in experiments() {
         let Some(run) = figures::load(runs, name)? else {
             missing.push(name);
             continue;
