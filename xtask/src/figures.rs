@@ -383,7 +383,8 @@ pub fn run(args: &Args) -> Result<()> {
             Series {
                 label: format!("Eq. 21: τ₀ = {:.2} MPa, S = 4.8, α = 1", tau0 / 1e6),
                 points: blake_radius_curve(tau0, 4.8, 1.0, days),
-                style: Style::Analytic(0),
+                // Against R_3D, in its colour.
+                style: Style::Analytic(1),
             },
         ];
         draw(
