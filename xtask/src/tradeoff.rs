@@ -545,6 +545,8 @@ where
         )
     };
     let reference = &outcomes[0];
+    // Failed rungs share the top edge; their labels stack downwards.
+    let mut failed = 0i32;
     for (device, colour) in devices {
         let line: Vec<&Outcome> = outcomes.iter().filter(|o| o.device == device).collect();
         let ran: Vec<(f64, f64)> = line
@@ -572,9 +574,10 @@ where
             };
             chart.draw_series(std::iter::once(Text::new(
                 format!("{} {short}", o.setting),
-                (p.0 * 1.1, p.1 * 1.15),
+                (p.0 * 1.1, p.1 * 1.15 / 1.22f64.powi(failed)),
                 ("sans-serif", 12).into_font().color(&colour),
             )))?;
+            failed += 1;
         }
     }
     if noise > 0.0 {
