@@ -185,7 +185,9 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
          model does **not** yet reproduce the paper's low domes; its flanks \
          stand at the talus's angle of repose, and the tables say by how \
          much. The built-in scenes run at mass scaling 10⁴, where the \
-         quasi-static guard warns (docs/speed-accuracy.md).\n",
+         quasi-static guard warns; the Fig. 10 ladder (docs/speed-accuracy.md) \
+         puts the price at +46 % in H at 6 h, so part of every excess height \
+         below is the device, not the model.\n",
     );
     let mut missing = Vec::new();
     // At a glance: each run's last height against its reference.
