@@ -286,8 +286,9 @@ pub enum StressReading {
     /// forces are those of a `w_c`-thick slab (Eq. 9): the true stress times
     /// `w_c / 1 m` (23.56 for the paper's geometry). A possible reading of
     /// the paper's rule (MODEL.md §6; docs/facade.md): with it, 0.4 MPa is
-    /// reached about 0.7 m below the surface instead of 16 m, and the core
-    /// stays core.
+    /// reached about 0.7 m below the surface instead of 16 m, and far fewer
+    /// disks turn; but a disk off the force chains still reads almost
+    /// nothing, so core and talus end up mixed (docs/facade.md).
     UnitThickness,
 }
 
