@@ -1418,6 +1418,33 @@ impl Engine {
         Some((force, torque))
     }
 
+    /// Each disk's speed (m/s) relative to the mean velocity of its listed
+    /// neighbours (the neighbour list's candidates, so neighbours a gap
+    /// apart within the skin and the interaction range count): `γ̇ d` of a
+    /// granular flow. NaN for a disk with no neighbour.
+    pub fn relative_speeds(&self) -> Vec<f64> {
+        let bodies = &self.particles.body;
+        let mut sum = vec![DVec2::ZERO; bodies.len()];
+        let mut count = vec![0u32; bodies.len()];
+        for (i, j) in self.neighbour_pairs() {
+            sum[i] += bodies[j].velocity;
+            sum[j] += bodies[i].velocity;
+            count[i] += 1;
+            count[j] += 1;
+        }
+        bodies
+            .iter()
+            .zip(sum.iter().zip(&count))
+            .map(|(b, (s, &n))| {
+                if n == 0 {
+                    f64::NAN
+                } else {
+                    (b.velocity - *s / f64::from(n)).length()
+                }
+            })
+            .collect()
+    }
+
     /// The area-weighted mean of a per-particle quantity over each disk and
     /// the disks it touches now (weights `R²`): a measurement circle one
     /// ring wide, for fields a single disk samples poorly (in a packing a

@@ -314,6 +314,23 @@ impl DomeMeasure {
     pub fn volume(&self, characteristic_width: f64) -> f64 {
         self.area * characteristic_width
     }
+
+    /// The surface height above the floor (m) at `x`, linear between the
+    /// profile's bin centres; `None` outside the dome.
+    pub fn surface_at(&self, x: f64) -> Option<f64> {
+        let (first, last) = (self.profile.first()?, self.profile.last()?);
+        if x < first.0 || x > last.0 {
+            return None;
+        }
+        let n = self.profile.len();
+        if n == 1 {
+            return Some(first.1);
+        }
+        let u = (x - first.0) / (last.0 - first.0) * (n - 1) as f64;
+        let k = (u.floor() as usize).min(n - 2);
+        let f = u - k as f64;
+        Some(self.profile[k].1 * (1.0 - f) + self.profile[k + 1].1 * f)
+    }
 }
 
 /// Measure the dome formed by `disks`.
@@ -472,6 +489,23 @@ mod tests {
     use proptest::prelude::*;
 
     const RHO: f64 = 2500.0;
+
+    #[test]
+    fn the_surface_is_interpolated_between_bin_centres_and_absent_outside() {
+        let m = DomeMeasure {
+            height: 4.0,
+            radius_left: 1.0,
+            radius_right: 5.0,
+            radius_mean: 3.0,
+            area: 12.0,
+            profile: vec![(0.0, 0.0), (2.0, 4.0), (4.0, 2.0)],
+        };
+        assert_eq!(m.surface_at(1.0), Some(2.0));
+        assert_eq!(m.surface_at(3.0), Some(3.0));
+        assert_eq!(m.surface_at(4.0), Some(2.0));
+        assert_eq!(m.surface_at(-0.5), None);
+        assert_eq!(m.surface_at(4.5), None);
+    }
 
     #[test]
     fn exact_coefficients_are_those_of_model_md() {

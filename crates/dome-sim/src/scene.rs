@@ -465,17 +465,7 @@ impl Scene {
                     allowed: "at least 2 vertices",
                 });
             }
-            for p in points {
-                for v in p {
-                    if !v.is_finite() {
-                        return Err(SceneError::InvalidValue {
-                            field: "geometry.topography",
-                            value: *v,
-                            allowed: "finite coordinates (m)",
-                        });
-                    }
-                }
-            }
+            finite_coordinates("geometry.topography", points.iter().flatten())?;
             for w in points.windows(2) {
                 if w[1][0] <= w[0][0] {
                     return Err(SceneError::InvalidValue {
@@ -501,15 +491,7 @@ impl Scene {
         for region in &self.regions {
             match (&region.rectangle, &region.polygon) {
                 (Some([x0, y0, x1, y1]), None) => {
-                    for v in [x0, y0, x1, y1] {
-                        if !v.is_finite() {
-                            return Err(SceneError::InvalidValue {
-                                field: "regions.rectangle",
-                                value: *v,
-                                allowed: "finite coordinates (m)",
-                            });
-                        }
-                    }
+                    finite_coordinates("regions.rectangle", [x0, y0, x1, y1])?;
                     if x1 <= x0 || y1 <= y0 {
                         return Err(SceneError::InvalidValue {
                             field: "regions.rectangle",
@@ -710,6 +692,21 @@ fn default_skin() -> f64 {
 
 fn default_smoothing() -> u32 {
     20
+}
+
+/// Every coordinate finite, or the first that is not, named by `field`.
+fn finite_coordinates<'a>(
+    field: &'static str,
+    values: impl IntoIterator<Item = &'a f64>,
+) -> Result<(), SceneError> {
+    match values.into_iter().find(|v| !v.is_finite()) {
+        Some(&value) => Err(SceneError::InvalidValue {
+            field,
+            value,
+            allowed: "finite coordinates (m)",
+        }),
+        None => Ok(()),
+    }
 }
 
 fn positive(field: &'static str, value: f64) -> Result<(), SceneError> {

@@ -249,21 +249,17 @@ impl Simulation {
         let w = g.floor_half_width;
         let (left, right) = (g.floor_height(-w), g.floor_height(w));
         let margin = 4.0 * self.scene.particles.radius;
-        let keep: Vec<bool> = self
-            .engine
-            .particles()
-            .bodies()
-            .iter()
-            .map(|b| {
-                let x = b.position.x;
-                !((x < -w && b.position.y < left - margin)
-                    || (x > w && b.position.y < right - margin))
-            })
-            .collect();
-        let gone = keep.iter().filter(|k| !**k).count();
-        if gone == 0 {
+        let fallen = |b: &dome_contact::Body| {
+            let x = b.position.x;
+            (x < -w && b.position.y < left - margin) || (x > w && b.position.y < right - margin)
+        };
+        let bodies = self.engine.particles().bodies();
+        // Checked every phase check: no allocation unless a disk fell.
+        if !bodies.iter().any(fallen) {
             return Ok(());
         }
+        let keep: Vec<bool> = bodies.iter().map(|b| !fallen(b)).collect();
+        let gone = keep.iter().filter(|k| !**k).count();
         self.engine.remove_particles(|i, _| !keep[i]);
         self.bonds.retain_particles(&keep);
         self.pressure_mean.retain(&keep);
@@ -607,18 +603,11 @@ impl Simulation {
             0.0
         };
         let weight = fraction * self.scene.materials.core.density * G;
-        let (x0, bin) = (m.profile[0].0, self.measure_settings().bin);
         for (p, b) in out.iter_mut().zip(bodies) {
-            let u = (b.position.x - x0) / bin;
-            if u < 0.0 || u > (m.profile.len() - 1) as f64 {
-                continue;
+            if let Some(surface) = m.surface_at(b.position.x) {
+                let above_floor = b.position.y - self.scene.geometry.floor_height(b.position.x);
+                *p = weight * (surface - above_floor).max(0.0);
             }
-            let k = (u.floor() as usize).min(m.profile.len().saturating_sub(2));
-            let f = u - k as f64;
-            let next = m.profile.get(k + 1).map_or(m.profile[k].1, |q| q.1);
-            let surface = m.profile[k].1 * (1.0 - f) + next * f;
-            let above_floor = b.position.y - self.scene.geometry.floor_height(b.position.x);
-            *p = weight * (surface - above_floor).max(0.0);
         }
         Ok(out)
     }
@@ -667,27 +656,12 @@ impl Simulation {
     /// bonded neighbours a gap apart count), over its diameter, divided by
     /// the time compression. NaN for a disk with no neighbour.
     pub fn strain_rates(&self) -> Vec<f64> {
-        let bodies = self.engine.particles().bodies();
-        let mut sum = vec![DVec2::ZERO; bodies.len()];
-        let mut count = vec![0u32; bodies.len()];
-        for (i, j) in self.engine.neighbour_pairs() {
-            sum[i] += bodies[j].velocity;
-            sum[j] += bodies[i].velocity;
-            count[i] += 1;
-            count[j] += 1;
-        }
         let c = self.scene.run.time_compression;
-        bodies
-            .iter()
-            .enumerate()
-            .map(|(i, b)| {
-                if count[i] == 0 {
-                    f64::NAN
-                } else {
-                    let relative = b.velocity - sum[i] / f64::from(count[i]);
-                    relative.length() / (2.0 * b.radius) / c
-                }
-            })
+        self.engine
+            .relative_speeds()
+            .into_iter()
+            .zip(self.engine.particles().bodies())
+            .map(|(v, b)| v / (2.0 * b.radius) / c)
             .collect()
     }
 
