@@ -1537,7 +1537,17 @@ impl Engine {
 }
 
 /// The contact law over a run of candidate pairs, into their force slots.
+/// Pairs per block of [`pair_loop`]: small enough that a block's bodies
+/// stay in the first-level cache between its two stages.
+const PAIR_BLOCK: usize = 256;
+
 /// Returns the largest overlap over the smaller radius and the bonds broken.
+///
+/// Most listed pairs do not touch (the skin), and which do is data that a
+/// branch predictor cannot learn. So each block of pairs is done in two
+/// stages: a branch-free sweep marks the touching (or bonded) pairs and
+/// clears the ones that just parted, then the contact law runs on the marked
+/// pairs only.
 #[inline(always)]
 fn pair_loop<'a>(
     bodies: &[Body],
@@ -1551,44 +1561,69 @@ fn pair_loop<'a>(
     // Largest overlap/radius, kept as a fraction and compared without dividing.
     let (mut worst, mut worst_r) = (0.0f64, 1.0f64);
     let mut broken = 0usize;
-    for ((&key, h), slot) in keys.iter().zip(hist.iter_mut()).zip(out.iter_mut()) {
-        let (i, j) = unpack(key);
-        let (p, q) = (&bodies[i], &bodies[j]);
-        let d = q.position - p.position;
-        let r2 = d.length_squared();
-        let rsum = p.radius + q.radius;
-        if r2 >= rsum * rsum && !h.bonded {
-            if h.loaded {
+    let mut marked = [0u16; PAIR_BLOCK];
+    let blocks = keys
+        .chunks(PAIR_BLOCK)
+        .zip(hist.chunks_mut(PAIR_BLOCK))
+        .zip(out.chunks_mut(PAIR_BLOCK));
+    for ((keys, hist), out) in blocks {
+        let mut count = 0usize;
+        for (k, ((&key, h), slot)) in keys
+            .iter()
+            .zip(hist.iter_mut())
+            .zip(out.iter_mut())
+            .enumerate()
+        {
+            let (i, j) = unpack(key);
+            let (p, q) = (&bodies[i], &bodies[j]);
+            let r2 = (q.position - p.position).length_squared();
+            let rsum = p.radius + q.radius;
+            let acts = (r2 < rsum * rsum) | h.bonded;
+            // Always written, kept only if it acts: no branch on the test.
+            marked[count % PAIR_BLOCK] = k as u16;
+            count += acts as usize;
+            // Rare (a pair parting), so this branch predicts well.
+            if h.loaded & !acts {
                 h.shear = 0.0;
                 h.loaded = false;
                 *slot = PairForce::default();
             }
-            continue;
         }
-        h.loaded = true;
-        let r = r2.sqrt();
-        let n = d / r;
-        let overlap = rsum - r;
-        let min_r = p.radius.min(q.radius);
-        if overlap * worst_r > worst * min_r {
-            (worst, worst_r) = (overlap, min_r);
+        for &k in &marked[..count] {
+            let k = k as usize;
+            let (Some(&key), Some(h), Some(slot)) = (keys.get(k), hist.get_mut(k), out.get_mut(k))
+            else {
+                continue;
+            };
+            let (i, j) = unpack(key);
+            let (p, q) = (&bodies[i], &bodies[j]);
+            let d = q.position - p.position;
+            h.loaded = true;
+            let r = d.length();
+            // One division for both components.
+            let n = d * (1.0 / r);
+            let overlap = p.radius + q.radius - r;
+            let min_r = p.radius.min(q.radius);
+            if overlap * worst_r > worst * min_r {
+                (worst, worst_r) = (overlap, min_r);
+            }
+            let vrel = p.velocity - q.velocity;
+            let t = n.perp();
+            let vn = vrel.dot(n);
+            let cut = arm_cut * overlap;
+            let vt = vrel.dot(t)
+                + p.angular_velocity * (p.radius - cut)
+                + q.angular_velocity * (q.radius - cut);
+            let meff = 1.0 / (p.inv_mass + q.inv_mass);
+            let (fnorm, ft, b) =
+                contact_kernel(law_of(p.material, q.material), overlap, vn, vt, meff, dt, h);
+            broken += b as usize;
+            *slot = PairForce {
+                force: ft * t - fnorm * n,
+                ft,
+                ft_cut: ft * cut,
+            };
         }
-        let vrel = p.velocity - q.velocity;
-        let t = n.perp();
-        let vn = vrel.dot(n);
-        let cut = arm_cut * overlap;
-        let vt = vrel.dot(t)
-            + p.angular_velocity * (p.radius - cut)
-            + q.angular_velocity * (q.radius - cut);
-        let meff = 1.0 / (p.inv_mass + q.inv_mass);
-        let (fnorm, ft, b) =
-            contact_kernel(law_of(p.material, q.material), overlap, vn, vt, meff, dt, h);
-        broken += b as usize;
-        *slot = PairForce {
-            force: ft * t - fnorm * n,
-            ft,
-            ft_cut: ft * cut,
-        };
     }
     (worst / worst_r, broken)
 }
