@@ -515,15 +515,21 @@ impl ForceHook for BondSet {
         if self.law.dashpot(1.0) == 0.0 {
             return;
         }
-        // The viscous element acts on every core pair within the reach; a
-        // pair in the neighbour list may come within it before the next
-        // check, so all core pairs of the list count.
+        // The viscous element acts on the core pairs within the reach: those
+        // are the dashpots of the current system. Counting every listed pair
+        // instead made the step depend on the neighbour skin. Pairs that
+        // close in later are the caller's periodic re-estimate to catch.
+        let reach = self.law.reach_ratio;
         for &key in view.pair_keys {
             let (i, j) = ((key >> 32) as usize, (key & 0xffff_ffff) as usize);
             let (Some(p), Some(q)) = (bodies.get(i), bodies.get(j)) else {
                 continue;
             };
             if p.material != self.material || q.material != self.material {
+                continue;
+            }
+            let gap = (q.position - p.position).length() - p.radius - q.radius;
+            if gap > reach * p.radius.min(q.radius) {
                 continue;
             }
             let (_, c, _) = self.pair_stiffness(p, q);

@@ -139,12 +139,21 @@ fn the_skin_changes_rebuilds_not_results() {
             sim.records().last().copied(),
         )
     };
+    // The time step does not depend on the skin either: the bonds' share of
+    // the stability estimate counts the dashpots within the reach, not
+    // every listed pair (a 1 R skin once gave a 0.6× step).
     let (thin, thin_record) = state(0.1);
     let (default, default_record) = state(0.3);
+    let (wide, wide_record) = state(1.0);
     assert_eq!(thin_record, default_record);
+    assert_eq!(wide_record, default_record);
     assert!(
         thin == default,
         "positions differ between skins 0.1 R and 0.3 R"
+    );
+    assert!(
+        wide == default,
+        "positions differ between skins 1 R and 0.3 R"
     );
 }
 
