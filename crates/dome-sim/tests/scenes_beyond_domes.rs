@@ -57,24 +57,49 @@ fn a_talus_column_is_packed_without_overlaps_and_slumps() {
 
 #[test]
 fn a_dome_on_a_slope_spreads_downhill() {
-    let mut scene = Scene::builtin("quick").unwrap();
-    let drop = 150.0 * 10f64.to_radians().tan();
-    scene.geometry.topography = Some(vec![[-150.0, drop], [150.0, -drop]]);
-    let mut sim = Simulation::new(scene).unwrap();
-    sim.run_until(1800.0, |_, _| true).unwrap();
-    let last = sim.records().last().unwrap();
+    // The same seed on a flat floor and on a 10° slope down to the right,
+    // 300 m each way so that few of the disks that roll downhill leave. A
+    // flank's extent varies by 10–20 % between seeds, so the test reads
+    // the centroid of the deposit, against the flat run's.
+    let grow = |degrees: f64| {
+        let mut scene = Scene::builtin("quick").unwrap();
+        scene.geometry.floor_half_width = 300.0;
+        let drop = 300.0 * degrees.to_radians().tan();
+        scene.geometry.topography = Some(vec![[-300.0, drop], [300.0, -drop]]);
+        let mut sim = Simulation::new(scene).unwrap();
+        sim.run_until(1800.0, |_, _| true).unwrap();
+        let last = *sim.records().last().unwrap();
+        // Centroid (area-weighted x) of the disks above the local floor.
+        let geometry = &sim.scene().geometry;
+        let (mut moment, mut area) = (0.0, 0.0);
+        for b in sim.engine().particles().bodies() {
+            if b.position.y > geometry.floor_height(b.position.x) {
+                moment += b.radius * b.radius * b.position.x;
+                area += b.radius * b.radius;
+            }
+        }
+        (last, moment / area)
+    };
+    let (flat, flat_centroid) = grow(0.0);
+    let (slope, slope_centroid) = grow(10.0);
     eprintln!(
-        "slope: H {:.1} m, left {:.1} m, right {:.1} m, removed {}",
-        last.height, last.radius_left, last.radius_right, last.removed
+        "flat: H {:.1} m, left {:.1} m, right {:.1} m, centroid {flat_centroid:.2} m; \
+         slope: H {:.1} m, left {:.1} m, right {:.1} m, centroid {slope_centroid:.2} m, removed {}",
+        flat.height,
+        flat.radius_left,
+        flat.radius_right,
+        slope.height,
+        slope.radius_left,
+        slope.radius_right,
+        slope.removed
     );
-    // Heights over the local floor; the downhill (right) flank runs out
-    // further than the uphill one.
-    assert!(last.height > 10.0, "{last:?}");
+    // Heights over the local floor.
+    assert!(slope.height > 10.0, "{slope:?}");
+    // Over three seeds (7, 1, 2) the slope moved the centroid downhill by
+    // 4.2, 4.7 and 3.7 m; the flanks' extents moved by −18 to +18 m.
     assert!(
-        last.radius_right > 1.2 * last.radius_left,
-        "left {:.1} m, right {:.1} m",
-        last.radius_left,
-        last.radius_right
+        slope_centroid - flat_centroid > 2.0,
+        "centroid {flat_centroid:.2} m flat, {slope_centroid:.2} m on the slope"
     );
 }
 
