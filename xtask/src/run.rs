@@ -63,6 +63,7 @@ pub fn run(args: &Args) -> Result<()> {
     )?);
     let started = Instant::now();
     let first_step = sim.engine().steps();
+    let (first_stats, first_record) = (sim.engine().stats(), sim.records().len());
     sim.run_until(duration, |sim, r| {
         let wall = started.elapsed().as_secs_f64().max(1e-9);
         bar.set_position(r.time as u64);
@@ -122,6 +123,54 @@ pub fn run(args: &Args) -> Result<()> {
             r.tau0a, r.erupted_volume, r.history_volume, r.dome_volume, r.core, r.talus, r.bonds
         );
     }
+    print_time_shares(&sim, first_stats, first_record, wall);
     println!("wrote {}", out.display());
     Ok(())
+}
+
+/// Where the wall time of this run (from `first`, the stats and the record
+/// count it started with) went, and its throughput in particle-steps/s
+/// (particles at each record times the steps since the one before).
+fn print_time_shares(
+    sim: &Simulation,
+    first: dome_sim::contact::EngineStats,
+    first_record: usize,
+    wall: f64,
+) {
+    let now = sim.engine().stats();
+    let stats = dome_sim::contact::EngineStats {
+        neighbour_builds: now.neighbour_builds - first.neighbour_builds,
+        broad_phase_seconds: now.broad_phase_seconds - first.broad_phase_seconds,
+        pair_seconds: now.pair_seconds - first.pair_seconds,
+        hook_seconds: now.hook_seconds - first.hook_seconds,
+        integrate_seconds: now.integrate_seconds - first.integrate_seconds,
+    };
+    let share = |t: f64| 100.0 * t / wall.max(1e-9);
+    let engine = stats.pair_seconds
+        + stats.integrate_seconds
+        + stats.hook_seconds
+        + stats.broad_phase_seconds;
+    println!(
+        "time: pairs {:.1} %, per-particle pass {:.1} %, bonds and conduit {:.1} %, neighbour lists {:.1} %, the rest (phase rule, metrics, outputs) {:.1} %",
+        share(stats.pair_seconds),
+        share(stats.integrate_seconds),
+        share(stats.hook_seconds),
+        share(stats.broad_phase_seconds),
+        share(wall - engine)
+    );
+    let records = &sim.records()[first_record.saturating_sub(1)..];
+    let mut last_step = records.first().map_or(0, |r| r.step);
+    let particle_steps: f64 = records
+        .iter()
+        .map(|r| {
+            let steps = r.step.saturating_sub(last_step);
+            last_step = r.step;
+            steps as f64 * (r.core + r.talus) as f64
+        })
+        .sum();
+    println!(
+        "particle-steps/s: {:.3e} on {} threads",
+        particle_steps / wall.max(1e-9),
+        rayon::current_num_threads()
+    );
 }
