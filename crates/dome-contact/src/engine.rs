@@ -204,7 +204,7 @@ pub struct ContactHistory {
 
 /// The force on the first body of a contact, stored per contact for the
 /// per-particle sums.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub(crate) struct PairForce {
     /// Force on the first body (N).
     force: DVec2,
@@ -286,6 +286,10 @@ pub struct EngineView<'a> {
     pub mass: &'a [f64],
     /// Candidate pairs `(i, j)` of the neighbour list, `i < j`, sorted, as `(i << 32) | j`.
     pub pair_keys: &'a [u64],
+    /// Changes whenever `pair_keys` or a particle's material may have
+    /// changed (a hook may cache what it derives from them until then). Not
+    /// kept in checkpoints: caches restart with the engine.
+    pub pair_list_version: u64,
     /// Simulated time (s).
     pub time: f64,
     /// Time step (s).
@@ -310,6 +314,8 @@ pub struct Engine {
     extra_force: Vec<DVec2>,
     extra_torque: Vec<f64>,
     list_stale: bool,
+    /// See [`EngineView::pair_list_version`].
+    pair_list_version: u64,
     /// The pair-force buffer belongs to the current neighbour list.
     forces_valid: bool,
     dt: Option<f64>,
@@ -335,6 +341,8 @@ struct EngineStateRef<'a> {
     list: &'a NeighbourList,
     history: &'a [ContactHistory],
     wall_history: &'a [ContactHistory],
+    pair_force: &'a [PairForce],
+    wall_force: &'a [PairForce],
     list_stale: bool,
     dt: Option<f64>,
     time: f64,
@@ -355,6 +363,8 @@ struct EngineState {
     list: NeighbourList,
     history: Vec<ContactHistory>,
     wall_history: Vec<ContactHistory>,
+    pair_force: Vec<PairForce>,
+    wall_force: Vec<PairForce>,
     list_stale: bool,
     dt: Option<f64>,
     time: f64,
@@ -375,6 +385,8 @@ impl Serialize for Engine {
             list: &self.list,
             history: &self.history,
             wall_history: &self.wall_history,
+            pair_force: &self.pair_force,
+            wall_force: &self.wall_force,
             list_stale: self.list_stale,
             dt: self.dt,
             time: self.time,
@@ -395,6 +407,8 @@ impl<'de> Deserialize<'de> for Engine {
         let n = s.particles.len();
         let consistent = s.history.len() == s.list.keys.len()
             && s.wall_history.len() == s.list.wall_keys.len()
+            && s.pair_force.len() == s.list.keys.len()
+            && s.wall_force.len() == s.list.wall_keys.len()
             && (s.list_stale
                 || (s.list.row_start.len() == n + 1
                     && s.list.col_start.len() == n + 1
@@ -411,8 +425,9 @@ impl<'de> Deserialize<'de> for Engine {
         broad.invalidate_walls();
         Ok(Self {
             laws: s.model.coefficient_table(),
-            pair_force: vec![PairForce::default(); s.list.keys.len()],
-            wall_force: vec![PairForce::default(); s.list.wall_keys.len()],
+            // Sleepers' contacts keep their forces: the slots are state.
+            pair_force: s.pair_force,
+            wall_force: s.wall_force,
             config: s.config,
             model: s.model,
             particles: s.particles,
@@ -425,6 +440,7 @@ impl<'de> Deserialize<'de> for Engine {
             extra_force: Vec::new(),
             extra_torque: Vec::new(),
             list_stale: s.list_stale,
+            pair_list_version: 0,
             forces_valid: false,
             dt: s.dt,
             time: s.time,
@@ -456,6 +472,7 @@ impl Engine {
             extra_force: Vec::new(),
             extra_torque: Vec::new(),
             list_stale: true,
+            pair_list_version: 0,
             forces_valid: false,
             dt: None,
             time: 0.0,
@@ -645,23 +662,38 @@ impl Engine {
                 k += 1;
             }
         }
-        let remap = |keys: &mut Vec<u64>, hist: &mut Vec<ContactHistory>, both: bool| {
-            let mut kept: Vec<(u64, ContactHistory)> = keys
+        let remap = |keys: &mut Vec<u64>,
+                     hist: &mut Vec<ContactHistory>,
+                     force: &mut Vec<PairForce>,
+                     both: bool| {
+            let mut kept: Vec<(u64, ContactHistory, PairForce)> = keys
                 .iter()
                 .zip(hist.iter())
-                .filter_map(|(&key, &h)| {
+                .zip(force.iter())
+                .filter_map(|((&key, &h), &f)| {
                     let (a, b) = unpack(key);
                     let a = new_index[a];
                     let b = if both { new_index[b] } else { b as u32 };
-                    (a != u32::MAX && b != u32::MAX).then(|| (pack(a as usize, b as usize), h))
+                    (a != u32::MAX && b != u32::MAX).then(|| (pack(a as usize, b as usize), h, f))
                 })
                 .collect();
             kept.sort_unstable_by_key(|e| e.0);
             *keys = kept.iter().map(|e| e.0).collect();
             *hist = kept.iter().map(|e| e.1).collect();
+            *force = kept.iter().map(|e| e.2).collect();
         };
-        remap(&mut self.list.keys, &mut self.history, true);
-        remap(&mut self.list.wall_keys, &mut self.wall_history, false);
+        remap(
+            &mut self.list.keys,
+            &mut self.history,
+            &mut self.pair_force,
+            true,
+        );
+        remap(
+            &mut self.list.wall_keys,
+            &mut self.wall_history,
+            &mut self.wall_force,
+            false,
+        );
         self.particles.retain(&keep);
         self.broad.invalidate_particles();
         self.list_stale = true;
@@ -696,6 +728,7 @@ impl Engine {
             });
         }
         let old = std::mem::replace(&mut self.particles.body[i].material, material);
+        self.pair_list_version += 1;
         if let Some(dt) = self.dt {
             let critical = self.lone_critical_step(i, 0.0, 0.0);
             if !matches!(self.config.time_step, TimeStep::Unchecked(_))
@@ -811,6 +844,7 @@ impl Engine {
                 bodies,
                 mass,
                 pair_keys: &self.list.keys,
+                pair_list_version: self.pair_list_version,
                 time: self.time,
                 time_step: self.dt.unwrap_or(0.0),
             };
@@ -932,13 +966,14 @@ impl Engine {
         }
         self.history = carry_history(&self.list.keys, &old_keys, &old_hist);
         self.wall_history = carry_history(&self.list.wall_keys, &old_wall_keys, &old_wall_hist);
-        // Slots follow the new list; `loaded` flags assume zeroed slots.
-        self.pair_force.clear();
-        self.pair_force
-            .resize(self.list.keys.len(), PairForce::default());
-        self.wall_force
-            .resize(self.list.wall_keys.len(), PairForce::default());
+        // Force slots follow their pairs (a pair of sleepers is not
+        // re-evaluated); a new pair's slot is zero, as its `loaded` flag says.
+        let old_force = std::mem::take(&mut self.pair_force);
+        let old_wall_force = std::mem::take(&mut self.wall_force);
+        self.pair_force = carry_history(&self.list.keys, &old_keys, &old_force);
+        self.wall_force = carry_history(&self.list.wall_keys, &old_wall_keys, &old_wall_force);
         self.list_stale = false;
+        self.pair_list_version += 1;
         self.forces_valid = false;
         self.stats.neighbour_builds += 1;
         self.stats.broad_phase_seconds += started.elapsed().as_secs_f64();
@@ -982,6 +1017,7 @@ impl Engine {
                 bodies: &self.particles.body,
                 mass: &self.particles.mass,
                 pair_keys: &self.list.keys,
+                pair_list_version: self.pair_list_version,
                 time: self.time,
                 time_step: dt,
             };
@@ -997,7 +1033,11 @@ impl Engine {
         // The first kick is a half kick: the velocities a scene starts from
         // are those of t = 0, not of −Δt/2 (as in velocity Verlet).
         let kick = if self.steps == 0 { 0.5 * dt } else { dt };
-        let pass = self.sum_and_integrate(dt, kick, H::ADDS_FORCES);
+        let pass = if self.particles.sleeping() > 0 {
+            self.sum_and_integrate::<true>(dt, kick, H::ADDS_FORCES)
+        } else {
+            self.sum_and_integrate::<false>(dt, kick, H::ADDS_FORCES)
+        };
         let (drift_max, finite) = (pass.drift, pass.finite);
         info.max_overlap_ratio = info.max_overlap_ratio.max(pass.wall_overlap_ratio);
         info.bonds_broken += pass.wall_bonds_broken;
@@ -1220,6 +1260,7 @@ impl Engine {
             .map(|&p| self.list.row_start[p as usize])
             .collect();
         let keys = &self.list.keys[..];
+        let sleepers = self.particles.sleeping() > 0;
         let parts: Vec<_> = split_at_bounds(&mut self.history, &pair_bounds)
             .into_iter()
             .zip(split_at_bounds(&mut self.pair_force, &pair_bounds))
@@ -1231,13 +1272,17 @@ impl Engine {
             (0.0f64, 0usize),
             |a, b| (a.0.max(b.0), a.1 + b.1),
             |(keys, hist, out)| {
-                // One material: the law is a constant of the loop.
-                if nm == 1 {
-                    pair_loop(bodies, keys, hist, out, dt, arm_cut, |_, _| &laws[0])
-                } else {
-                    pair_loop(bodies, keys, hist, out, dt, arm_cut, |a, b| {
-                        &laws[a as usize * nm + b as usize]
-                    })
+                // One material: the law is a constant of the loop. Without
+                // sleepers the loop does not test for them.
+                let one = |_: u16, _: u16| &laws[0];
+                let many = |a: u16, b: u16| &laws[a as usize * nm + b as usize];
+                match (nm == 1, sleepers) {
+                    (true, false) => pair_loop::<false>(bodies, keys, hist, out, dt, arm_cut, one),
+                    (true, true) => pair_loop::<true>(bodies, keys, hist, out, dt, arm_cut, one),
+                    (false, false) => {
+                        pair_loop::<false>(bodies, keys, hist, out, dt, arm_cut, many)
+                    }
+                    (false, true) => pair_loop::<true>(bodies, keys, hist, out, dt, arm_cut, many),
                 }
             },
         );
@@ -1250,7 +1295,12 @@ impl Engine {
     /// order, walls, hooks), local damping, kick and drift. Returns the
     /// largest squared displacement since the last neighbour build and
     /// whether every position and velocity is finite.
-    fn sum_and_integrate(&mut self, dt: f64, kick: f64, with_extra: bool) -> PassResult {
+    fn sum_and_integrate<const SLEEPERS: bool>(
+        &mut self,
+        dt: f64,
+        kick: f64,
+        with_extra: bool,
+    ) -> PassResult {
         let gravity = self.config.gravity;
         let alpha = self.config.local_damping;
         let list = &self.list;
@@ -1308,6 +1358,11 @@ impl Engine {
                 for (k, row) in per_particle.enumerate() {
                     let ((((((body, rot), &ii), &built), col), own), walls) = row;
                     let i = s + k;
+                    if SLEEPERS && body.asleep {
+                        // At rest where it is: its wall contacts keep their
+                        // slots (it does not move), nothing else to do.
+                        continue;
+                    }
                     let (mut sum, mut ft_sum, mut cut_sum) = pair_sums(list, pf, col, own);
                     // Walls touch only this particle: evaluated here, before it moves.
                     for w in walls[0] as usize..walls[1] as usize {
@@ -1549,7 +1604,7 @@ const PAIR_BLOCK: usize = 256;
 /// clears the ones that just parted, then the contact law runs on the marked
 /// pairs only.
 #[inline(always)]
-fn pair_loop<'a>(
+fn pair_loop<'a, const SLEEPERS: bool>(
     bodies: &[Body],
     keys: &[u64],
     hist: &mut [ContactHistory],
@@ -1579,9 +1634,11 @@ fn pair_loop<'a>(
             let r2 = (q.position - p.position).length_squared();
             let rsum = p.radius + q.radius;
             let acts = (r2 < rsum * rsum) | h.bonded;
+            // Two sleepers keep the force last computed for them.
+            let frozen = SLEEPERS && (p.asleep & q.asleep & h.loaded);
             // Always written, kept only if it acts: no branch on the test.
             marked[count % PAIR_BLOCK] = k as u16;
-            count += acts as usize;
+            count += (acts & !frozen) as usize;
             // Rare (a pair parting), so this branch predicts well.
             if h.loaded & !acts {
                 h.shear = 0.0;
@@ -1794,12 +1851,12 @@ fn keep_bonded(keys: &mut Vec<u64>, old_keys: &[u64], old_hist: &[ContactHistory
 
 /// History for the sorted `keys`, copied from the sorted old list where a
 /// contact was already there (merge join, in parallel chunks), fresh otherwise.
-fn carry_history(
+fn carry_history<T: Copy + Default + Send + Sync>(
     keys: &[u64],
     old_keys: &[u64],
-    old_hist: &[ContactHistory],
-) -> Vec<ContactHistory> {
-    let mut out = vec![ContactHistory::default(); keys.len()];
+    old_hist: &[T],
+) -> Vec<T> {
+    let mut out = vec![T::default(); keys.len()];
     out.par_chunks_mut(4096)
         .zip(keys.par_chunks(4096))
         .for_each(|(out, keys)| {

@@ -118,6 +118,10 @@ pub struct Body {
     pub material: u16,
     /// Degrees of freedom the integrator may change.
     pub fixity: Fixity,
+    /// Asleep ([`Particles::sleep`]): at rest where it is, not integrated,
+    /// and its contacts with other sleepers are not re-evaluated (they
+    /// cannot change).
+    pub asleep: bool,
 }
 
 /// The particle store. Hot fields are packed per particle in [`Body`]; the
@@ -137,6 +141,8 @@ pub struct Particles {
     pub(crate) has_loads: bool,
     /// The smallest radius (m), kept up to date on push and retain.
     pub(crate) smallest_radius: f64,
+    /// How many bodies are asleep.
+    pub(crate) sleeping: usize,
 }
 
 impl Particles {
@@ -190,20 +196,56 @@ impl Particles {
     }
 
     /// Set the velocity of particle `i` (m/s); for a particle with fixed
-    /// translation this is its prescribed velocity.
+    /// translation this is its prescribed velocity. Wakes it.
     pub fn set_velocity(&mut self, i: usize, v: DVec2) -> Result<(), ContactError> {
         self.check_index(i)?;
         finite("velocity.x", v.x)?;
         finite("velocity.y", v.y)?;
         self.body[i].velocity = v;
-        Ok(())
+        self.wake(i)
     }
 
-    /// Set the angular velocity of particle `i` (rad/s).
+    /// Set the angular velocity of particle `i` (rad/s). Wakes it.
     pub fn set_angular_velocity(&mut self, i: usize, w: f64) -> Result<(), ContactError> {
         self.check_index(i)?;
         self.body[i].angular_velocity = finite("angular_velocity", w)?;
+        self.wake(i)
+    }
+
+    /// Put particle `i` to sleep: its velocity and spin are set to zero and
+    /// it stays where it is, whatever the forces on it, until [`Self::wake`]
+    /// (or a change of its velocity, spin or fixity). A pair of sleepers
+    /// keeps its last contact force and is not re-evaluated, which is exact:
+    /// neither moves. Deciding when a particle may sleep, and when the
+    /// forces on it say it must wake, is the caller's model (dome-sim's
+    /// `run.sleep`).
+    pub fn sleep(&mut self, i: usize) -> Result<(), ContactError> {
+        self.check_index(i)?;
+        let b = &mut self.body[i];
+        if !b.asleep {
+            b.velocity = DVec2::ZERO;
+            b.angular_velocity = 0.0;
+            b.asleep = true;
+            self.sleeping += 1;
+        }
         Ok(())
+    }
+
+    /// Wake particle `i` (at rest; the integrator moves it from the next
+    /// step on). Nothing happens to a particle that is awake.
+    pub fn wake(&mut self, i: usize) -> Result<(), ContactError> {
+        self.check_index(i)?;
+        let b = &mut self.body[i];
+        if b.asleep {
+            b.asleep = false;
+            self.sleeping = self.sleeping.saturating_sub(1);
+        }
+        Ok(())
+    }
+
+    /// How many particles are asleep.
+    pub fn sleeping(&self) -> usize {
+        self.sleeping
     }
 
     /// Set a constant external force on particle `i` (N), added every step
@@ -225,11 +267,11 @@ impl Particles {
         Ok(())
     }
 
-    /// Set the fixity of particle `i`.
+    /// Set the fixity of particle `i`. Wakes it.
     pub fn set_fixity(&mut self, i: usize, fixity: Fixity) -> Result<(), ContactError> {
         self.check_index(i)?;
         self.body[i].fixity = fixity;
-        Ok(())
+        self.wake(i)
     }
 
     /// Kinetic energy, translational plus rotational (J).
@@ -285,6 +327,7 @@ impl Particles {
             inv_mass: 1.0 / mass,
             material: spec.material,
             fixity: spec.fixity,
+            asleep: false,
         });
         self.smallest_radius = if self.body.len() == 1 {
             r
@@ -325,5 +368,6 @@ impl Particles {
             .iter()
             .map(|b| b.radius)
             .fold(f64::INFINITY, f64::min);
+        self.sleeping = self.body.iter().filter(|b| b.asleep).count();
     }
 }

@@ -324,6 +324,10 @@ pub struct RunSettings {
     /// Default warn at 1e-3, stop at 1e-2.
     #[serde(default)]
     pub quasi_static: QuasiStatic,
+    /// Talus at rest put to sleep ("model no more than the scene needs").
+    /// Default off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sleep: Option<Sleep>,
     /// Simulated time between outputs (s).
     pub output_interval: f64,
 }
@@ -346,6 +350,41 @@ pub struct QuasiStatic {
     pub warn: f64,
     /// Above this, the run stops with an error (dimensionless).
     pub stop: f64,
+}
+
+/// Sleeping talus: a talus disk that has stayed at rest is frozen where it
+/// is (`dome_contact::Particles::sleep`), so that neither it nor its
+/// contacts with other sleepers cost anything, until the forces on it say
+/// it is being disturbed. Decided at every phase check, from the state
+/// alone (deterministic, and kept in checkpoints). Core never sleeps.
+///
+/// A sleeper is held in place by a constraint; the net force on it (its
+/// contacts and its weight) is what the constraint carries. A disk put to
+/// sleep at rest carries almost nothing; a disk that a flowing neighbour
+/// pushes, or whose support went, carries a fraction of its weight and is
+/// woken.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sleep {
+    /// A talus disk falls asleep when its speed, `|v| + |ω| R`, has stayed
+    /// below this fraction of the history's current ascent speed in the
+    /// conduit for `checks` phase checks in a row (dimensionless, > 0).
+    pub speed_ratio: f64,
+    /// Consecutive calm phase checks before a disk sleeps (≥ 1).
+    pub checks: u32,
+    /// A sleeper wakes when the net force on it exceeds this fraction of
+    /// its weight (dimensionless, > 0).
+    pub wake_imbalance: f64,
+}
+
+impl Default for Sleep {
+    fn default() -> Self {
+        Self {
+            speed_ratio: 0.01,
+            checks: 10,
+            wake_imbalance: 0.1,
+        }
+    }
 }
 
 impl Default for QuasiStatic {
@@ -677,6 +716,17 @@ impl Scene {
                 value: q.stop,
                 allowed: "at least run.quasi_static.warn",
             });
+        }
+        if let Some(sleep) = r.sleep {
+            positive("run.sleep.speed_ratio", sleep.speed_ratio)?;
+            positive("run.sleep.wake_imbalance", sleep.wake_imbalance)?;
+            if sleep.checks == 0 {
+                return Err(SceneError::InvalidValue {
+                    field: "run.sleep.checks",
+                    value: 0.0,
+                    allowed: "at least 1",
+                });
+            }
         }
         Ok(())
     }

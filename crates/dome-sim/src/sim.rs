@@ -15,7 +15,7 @@ use crate::scene::{Mixing, RegionMaterial, Scene, StressReading};
 /// First bytes of a checkpoint.
 const CHECKPOINT_MAGIC: &[u8; 8] = b"DOMESIM\0";
 /// Checkpoint format; bumped when the state's layout changes.
-const CHECKPOINT_VERSION: u32 = 2;
+const CHECKPOINT_VERSION: u32 = 3;
 
 /// Material indices in the engine.
 pub const CORE: u16 = 0;
@@ -69,6 +69,9 @@ pub struct Record {
     /// Disks removed so far because they fell off an end of the floor.
     #[serde(default)]
     pub removed: usize,
+    /// Disks asleep (`run.sleep`).
+    #[serde(default)]
+    pub sleeping: usize,
 }
 
 /// A dome simulation built from a [`Scene`].
@@ -104,6 +107,8 @@ pub struct Simulation {
     inertial_peak: f64,
     /// Disks removed after falling off an end of the floor.
     removed: usize,
+    /// Per particle, the phase checks in a row it has been calm (`run.sleep`).
+    calm: Vec<u32>,
 }
 
 impl Simulation {
@@ -196,6 +201,7 @@ impl Simulation {
             quasi_static_warned: false,
             inertial_peak: 0.0,
             removed: 0,
+            calm: Vec::new(),
             piston: Vec::new(),
             piston_y: -depth,
             travel: 0.0,
@@ -263,6 +269,10 @@ impl Simulation {
         self.engine.remove_particles(|i, _| !keep[i]);
         self.bonds.retain_particles(&keep);
         self.pressure_mean.retain(&keep);
+        if !self.calm.is_empty() {
+            let mut kept = keep.iter();
+            self.calm.retain(|_| kept.next().copied().unwrap_or(true));
+        }
         let mut new_index = Vec::with_capacity(keep.len());
         let mut k = 0;
         for &kept in &keep {
@@ -529,9 +539,72 @@ impl Simulation {
         }
         if self.engine.steps() % self.scene.phase.interval == 0 {
             self.apply_phase_rule()?;
+            self.sleep_and_wake(speed)?;
             self.remove_fallen()?;
             self.guard()?;
             self.check_step()?;
+        }
+        Ok(())
+    }
+
+    /// `run.sleep`: wake the sleepers whose constraint carries more than
+    /// the set fraction of their weight, then put to sleep the talus disks
+    /// that have been slower than the set fraction of `ascent_speed` (m/s)
+    /// for the set number of checks.
+    fn sleep_and_wake(&mut self, ascent_speed: f64) -> Result<(), SimError> {
+        let Some(sleep) = self.scene.run.sleep else {
+            return Ok(());
+        };
+        let n = self.engine.particles().len();
+        self.calm.resize(n, 0);
+        if self.engine.particles().sleeping() > 0 {
+            // Forces of the last step; none just after disks were added
+            // (a new conduit row), and then the next check decides.
+            if let Some((force, _)) = self.engine.forces() {
+                let g = self.engine.config().gravity.length();
+                let p = self.engine.particles();
+                let wake: Vec<usize> = p
+                    .bodies()
+                    .iter()
+                    .zip(&force)
+                    .zip(p.mass())
+                    .enumerate()
+                    .filter(|(_, ((b, f), &m))| {
+                        b.asleep && f.length() > sleep.wake_imbalance * m * g
+                    })
+                    .map(|(i, _)| i)
+                    .collect();
+                for i in wake {
+                    self.engine.particles_mut().wake(i)?;
+                    self.calm[i] = 0;
+                }
+            }
+        }
+        let threshold = sleep.speed_ratio * ascent_speed.abs();
+        let mut fall_asleep = Vec::new();
+        for (i, (b, calm)) in self
+            .engine
+            .particles()
+            .bodies()
+            .iter()
+            .zip(&mut self.calm)
+            .enumerate()
+        {
+            if b.asleep || b.material != TALUS || b.fixity.translation || b.fixity.rotation {
+                continue;
+            }
+            let speed = b.velocity.length() + b.angular_velocity.abs() * b.radius;
+            if speed < threshold {
+                *calm += 1;
+                if *calm >= sleep.checks {
+                    fall_asleep.push(i);
+                }
+            } else {
+                *calm = 0;
+            }
+        }
+        for i in fall_asleep {
+            self.engine.particles_mut().sleep(i)?;
         }
         Ok(())
     }
@@ -796,6 +869,7 @@ impl Simulation {
             kinetic_energy: p.kinetic_energy() / s,
             inertial_number: self.inertial_peak,
             removed: self.removed,
+            sleeping: self.engine.particles().sleeping(),
             step: self.engine.steps(),
         })
     }

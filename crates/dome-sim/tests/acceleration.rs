@@ -174,3 +174,88 @@ fn a_step_the_growing_dome_makes_unstable_stops_with_the_typed_error() {
         Ok(sim) => panic!("ran to the end: {:?}", sim.records().last()),
     }
 }
+
+/// The quick dome between two talus aprons, 60 m wide and 12 m high, from
+/// 85 m out, with `sleep` settings.
+fn quick_between_aprons(sleep: Option<dome_sim::Sleep>) -> Scene {
+    let mut scene = Scene::builtin("quick").unwrap();
+    scene.regions = [[-145.0, 0.0, -85.0, 12.0], [85.0, 0.0, 145.0, 12.0]]
+        .map(|r| dome_sim::Region {
+            material: dome_sim::RegionMaterial::Talus,
+            rectangle: Some(r),
+            polygon: None,
+        })
+        .to_vec();
+    scene.run.sleep = sleep;
+    scene
+}
+
+#[test]
+fn sleeping_talus_at_rest_leaves_the_dome_within_its_noise() {
+    // The aprons settle and sleep; the dome's own talus sleeps when calm
+    // and wakes when loaded. Chaos makes any change of the rounding move a
+    // quick dome by up to ~10 % (docs/speed-accuracy.md); measured here:
+    // H +6.4 %, R_2D +0.6 %.
+    let awake = run(quick_between_aprons(None), 1800.0).unwrap();
+    let sleeping = run(
+        quick_between_aprons(Some(dome_sim::Sleep::default())),
+        1800.0,
+    )
+    .unwrap();
+    let (a, s) = (
+        *awake.records().last().unwrap(),
+        *sleeping.records().last().unwrap(),
+    );
+    assert_eq!(a.sleeping, 0);
+    // Most of the 144 apron disks sleep, and sleepers are woken: the count
+    // falls at some record.
+    let peak = sleeping.records().iter().map(|r| r.sleeping).max().unwrap();
+    assert!(peak > 100, "at most {peak} asleep");
+    assert!(
+        sleeping
+            .records()
+            .windows(2)
+            .any(|w| w[1].sleeping < w[0].sleeping),
+        "no sleeper was ever woken"
+    );
+    for (what, x, reference) in [
+        ("H", s.height, a.height),
+        ("R_2D", s.radius_2d, a.radius_2d),
+    ] {
+        assert!(
+            (x / reference - 1.0).abs() < 0.10,
+            "{what}: {x:.2} m asleep, {reference:.2} m awake"
+        );
+    }
+    approx::assert_relative_eq!(s.erupted_volume, s.history_volume, max_relative = 0.02);
+}
+
+#[test]
+fn bad_sleep_settings_are_refused_with_their_field() {
+    let field = |sleep: dome_sim::Sleep| match quick_between_aprons(Some(sleep)).validate() {
+        Err(SceneError::InvalidValue { field, .. }) => field,
+        other => panic!("{other:?}"),
+    };
+    let good = dome_sim::Sleep::default();
+    assert_eq!(
+        field(dome_sim::Sleep {
+            speed_ratio: f64::NAN,
+            ..good
+        }),
+        "run.sleep.speed_ratio"
+    );
+    assert_eq!(
+        field(dome_sim::Sleep {
+            wake_imbalance: -0.1,
+            ..good
+        }),
+        "run.sleep.wake_imbalance"
+    );
+    assert_eq!(
+        field(dome_sim::Sleep { checks: 0, ..good }),
+        "run.sleep.checks"
+    );
+    // And a scene with sleep settings round-trips through TOML.
+    let scene = quick_between_aprons(Some(good));
+    assert_eq!(Scene::from_toml(&scene.to_toml().unwrap()).unwrap(), scene);
+}

@@ -2,10 +2,24 @@
 //! run; a damaged checkpoint is refused, never half-loaded.
 #![allow(clippy::unwrap_used)]
 
-use dome_sim::{Scene, SimError, Simulation};
+use dome_sim::{Region, RegionMaterial, Scene, SimError, Simulation, Sleep};
 
 fn quick() -> Simulation {
     Simulation::new(Scene::builtin("quick").unwrap()).unwrap()
+}
+
+/// The quick dome between two talus aprons that fall asleep (`run.sleep`).
+fn quick_with_sleepers() -> Simulation {
+    let mut scene = Scene::builtin("quick").unwrap();
+    scene.regions = [[-145.0, 0.0, -85.0, 12.0], [85.0, 0.0, 145.0, 12.0]]
+        .map(|r| Region {
+            material: RegionMaterial::Talus,
+            rectangle: Some(r),
+            polygon: None,
+        })
+        .to_vec();
+    scene.run.sleep = Some(Sleep::default());
+    Simulation::new(scene).unwrap()
 }
 
 /// Every bit of the state that the physics carries.
@@ -19,6 +33,7 @@ fn state(sim: &Simulation) -> Vec<u64> {
             b.velocity.y.to_bits(),
             b.angular_velocity.to_bits(),
             b.material as u64,
+            b.asleep as u64,
         ]);
     }
     for b in sim.bonds().bonds() {
@@ -32,25 +47,44 @@ fn state(sim: &Simulation) -> Vec<u64> {
     bits
 }
 
-#[test]
-fn a_resumed_run_is_bit_identical_to_an_uninterrupted_one() {
-    let mut straight = quick();
+/// Run `make()` to 600 s straight, and to 250 s, checkpoint, resume, then
+/// to 600 s: the states must agree in every bit.
+fn resume_matches(make: fn() -> Simulation, tag: &str) {
+    let mut straight = make();
     straight.run_until(600.0, |_, _| true).unwrap();
 
-    let mut first = quick();
+    let mut first = make();
     first.run_until(250.0, |_, _| true).unwrap();
-    let dir = std::env::temp_dir().join(format!("dome-sim-checkpoint-{}", std::process::id()));
+    let dir =
+        std::env::temp_dir().join(format!("dome-sim-checkpoint-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("quick.ckpt");
     first.save_checkpoint(&path).unwrap();
+    let sleeping = first.engine().particles().sleeping();
     drop(first);
     let mut resumed = Simulation::load_checkpoint(&path).unwrap();
+    assert_eq!(resumed.engine().particles().sleeping(), sleeping);
     // Steps land on the same times: run the same number as the straight run.
     while resumed.engine().steps() < straight.engine().steps() {
         resumed.step().unwrap();
     }
     assert_eq!(state(&resumed), state(&straight));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_resumed_run_is_bit_identical_to_an_uninterrupted_one() {
+    resume_matches(quick, "plain");
+}
+
+#[test]
+fn a_resumed_run_with_sleepers_is_bit_identical_to_an_uninterrupted_one() {
+    // Sleepers keep the contact forces last computed for them: those are
+    // state, and must come through the checkpoint.
+    let mut probe = quick_with_sleepers();
+    probe.run_until(250.0, |_, _| true).unwrap();
+    assert!(probe.engine().particles().sleeping() > 10);
+    resume_matches(quick_with_sleepers, "sleep");
 }
 
 #[test]
