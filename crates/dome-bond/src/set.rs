@@ -98,6 +98,14 @@ pub struct BondSet {
     /// The rate mode's viscous forces of the last step, by pair.
     #[serde(skip)]
     viscous: Vec<(usize, usize, Applied)>,
+    /// The candidate pairs of which both particles are of `material`, and
+    /// the engine's pair-list version they were taken from: the viscous
+    /// element and re-forming look at these only (the talus pairs, most of
+    /// a dome's, cannot take part).
+    #[serde(skip)]
+    core_pairs: Vec<u64>,
+    #[serde(skip)]
+    core_pairs_version: Option<u64>,
     particle_strength: Vec<BondStrength>,
     injection_strength: BondStrength,
     steps: u64,
@@ -129,6 +137,8 @@ impl BondSet {
             bonds: Vec::new(),
             applied: Vec::new(),
             viscous: Vec::new(),
+            core_pairs: Vec::new(),
+            core_pairs_version: None,
             particle_strength: Vec::new(),
             steps: 0,
             stats: BondStats::default(),
@@ -209,6 +219,8 @@ impl BondSet {
     /// particle, as [`Engine::remove_particles`] selected them (it keeps
     /// the order of the others). Their bonds go.
     pub fn retain_particles(&mut self, keep: &[bool]) {
+        // Indices shift: the cached pairs are the old ones.
+        self.core_pairs_version = None;
         let mut new_index = vec![u32::MAX; keep.len()];
         let mut k = 0u32;
         for (slot, &kept) in new_index.iter_mut().zip(keep) {
@@ -302,8 +314,13 @@ impl BondSet {
     /// The rate mode's viscous element between neighbouring core particles
     /// within the reach: normal and shear dashpots `c = η A / L₀` at the
     /// mid-gap point; pairs in parallel, forces added in pair order.
-    fn viscous_pass(&mut self, view: &EngineView<'_>, force: &mut [DVec2], torque: &mut [f64]) {
-        let bodies = view.bodies;
+    fn viscous_pass(
+        &mut self,
+        bodies: &[Body],
+        keys: &[u64],
+        force: &mut [DVec2],
+        torque: &mut [f64],
+    ) {
         let (law, thickness, material) = (self.law, self.thickness, self.material);
         let pair = |&key: &u64| -> Option<(usize, usize, Applied)> {
             let (i, j) = ((key >> 32) as usize, (key & 0xffff_ffff) as usize);
@@ -339,7 +356,6 @@ impl BondSet {
                 },
             ))
         };
-        let keys = view.pair_keys;
         self.viscous = if keys.len() <= 2 * BOND_CHUNK {
             keys.iter().filter_map(pair).collect()
         } else {
@@ -433,8 +449,19 @@ impl ForceHook for BondSet {
         let bodies = view.bodies;
         let n = bodies.len();
         self.sync_particles(n);
+        if self.core_pairs_version != Some(view.pair_list_version) {
+            let material = self.material;
+            let of_material = |i: usize| bodies.get(i).is_some_and(|b| b.material == material);
+            self.core_pairs.clear();
+            self.core_pairs
+                .extend(view.pair_keys.iter().copied().filter(|&key| {
+                    of_material((key >> 32) as usize) && of_material((key & 0xffff_ffff) as usize)
+                }));
+            self.core_pairs_version = Some(view.pair_list_version);
+        }
+        let core_pairs = std::mem::take(&mut self.core_pairs);
         if self.reforming.interval > 0 && self.steps % self.reforming.interval == 0 {
-            self.form(bodies, view.pair_keys, self.reforming.max_gap_ratio);
+            self.form(bodies, &core_pairs, self.reforming.max_gap_ratio);
         }
         self.steps += 1;
         let dt = view.time_step;
@@ -482,8 +509,9 @@ impl ForceHook for BondSet {
         }
         self.yielded = yielded;
         if law.dashpot(1.0) > 0.0 {
-            self.viscous_pass(view, force, torque);
+            self.viscous_pass(bodies, &core_pairs, force, torque);
         }
+        self.core_pairs = core_pairs;
         if lost {
             for a in &self.applied {
                 match a.outcome {
