@@ -356,14 +356,18 @@ impl BondSet {
                 },
             ))
         };
-        self.viscous = if keys.len() <= 2 * BOND_CHUNK {
-            keys.iter().filter_map(pair).collect()
+        // The buffer is kept from step to step (no allocation per step);
+        // both paths keep the pairs' order.
+        self.viscous.clear();
+        if keys.len() <= 2 * BOND_CHUNK {
+            self.viscous.extend(keys.iter().filter_map(pair));
         } else {
-            keys.par_iter()
-                .with_min_len(BOND_CHUNK)
-                .filter_map(pair)
-                .collect()
-        };
+            self.viscous.par_extend(
+                keys.par_iter()
+                    .with_min_len(BOND_CHUNK)
+                    .filter_map(pair),
+            );
+        }
         for &(i, j, a) in &self.viscous {
             force[i] += a.force;
             force[j] -= a.force;
