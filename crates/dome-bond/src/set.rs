@@ -362,11 +362,8 @@ impl BondSet {
         if keys.len() <= 2 * BOND_CHUNK {
             self.viscous.extend(keys.iter().filter_map(pair));
         } else {
-            self.viscous.par_extend(
-                keys.par_iter()
-                    .with_min_len(BOND_CHUNK)
-                    .filter_map(pair),
-            );
+            self.viscous
+                .par_extend(keys.par_iter().with_min_len(BOND_CHUNK).filter_map(pair));
         }
         for &(i, j, a) in &self.viscous {
             force[i] += a.force;

@@ -1591,11 +1591,11 @@ impl Engine {
     }
 }
 
-/// The contact law over a run of candidate pairs, into their force slots.
 /// Pairs per block of [`pair_loop`]: small enough that a block's bodies
 /// stay in the first-level cache between its two stages.
 const PAIR_BLOCK: usize = 256;
 
+/// The contact law over a run of candidate pairs, into their force slots.
 /// Returns the largest overlap over the smaller radius and the bonds broken.
 ///
 /// Most listed pairs do not touch (the skin), and which do is data that a
