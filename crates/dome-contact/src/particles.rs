@@ -119,8 +119,8 @@ pub struct Body {
     /// Degrees of freedom the integrator may change.
     pub fixity: Fixity,
     /// Asleep ([`Particles::sleep`]): at rest where it is, not integrated,
-    /// and its contacts with other sleepers are not re-evaluated (they
-    /// cannot change).
+    /// and its contacts with other sleepers are not re-evaluated (they keep
+    /// their last force).
     pub asleep: bool,
 }
 
@@ -214,9 +214,12 @@ impl Particles {
 
     /// Put particle `i` to sleep: its velocity and spin are set to zero and
     /// it stays where it is, whatever the forces on it, until [`Self::wake`]
-    /// (or a change of its velocity, spin or fixity). A pair of sleepers
-    /// keeps its last contact force and is not re-evaluated, which is exact:
-    /// neither moves. Deciding when a particle may sleep, and when the
+    /// (or a change of its velocity, spin or fixity). A pair of sleepers is
+    /// not re-evaluated: it keeps the contact force last computed for it,
+    /// that of the step before the second disk fell asleep (positions one
+    /// step's motion earlier, dashpots included). It is as near to the
+    /// force at rest as the disks were to rest.
+    /// Deciding when a particle may sleep, and when the
     /// forces on it say it must wake, is the caller's model (dome-sim's
     /// `run.sleep`).
     pub fn sleep(&mut self, i: usize) -> Result<(), ContactError> {
