@@ -569,6 +569,9 @@ where
                 "not quasi-static"
             } else if why.contains("refused") || why.contains("invalid") {
                 "refused"
+            } else if why.contains("above the stable limit") {
+                // The in-run check of the step (UnstableTimeStep).
+                "stopped: step above the limit"
             } else {
                 "blew up"
             };
