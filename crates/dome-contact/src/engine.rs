@@ -402,7 +402,10 @@ impl Serialize for Engine {
 impl<'de> Deserialize<'de> for Engine {
     fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
         use serde::de::Error;
-        let s = EngineState::deserialize(deserializer)?;
+        let mut s = EngineState::deserialize(deserializer)?;
+        // The count the loops choose their variant by, from the flags
+        // themselves (a damaged count must not leave sleepers integrated).
+        s.particles.sleeping = s.particles.body.iter().filter(|b| b.asleep).count();
         s.config.validate().map_err(D::Error::custom)?;
         let n = s.particles.len();
         let consistent = s.history.len() == s.list.keys.len()
