@@ -226,6 +226,18 @@ pub struct StepInfo {
     pub max_overlap_ratio: f64,
 }
 
+/// When a disk may sleep and when it must wake ([`Engine::update_sleep`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SleepRule {
+    /// A disk is calm while `|v| + |ω| R` is below this (m/s, ≥ 0).
+    pub calm_speed: f64,
+    /// Calm updates in a row before it sleeps (at least 1 is used).
+    pub calm_updates: u32,
+    /// A sleeper wakes when the net force on it exceeds this fraction of
+    /// its weight (dimensionless, > 0).
+    pub wake_imbalance: f64,
+}
+
 /// Counters over a run, for reports. Times are wall-clock seconds.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct EngineStats {
@@ -702,6 +714,63 @@ impl Engine {
         self.list_stale = true;
         self.forces_valid = false;
         removed
+    }
+
+    /// Apply `rule` once (call it at regular intervals). First the
+    /// sleepers on which the net force of the last step, contacts and
+    /// weight, exceeds `rule.wake_imbalance` of their weight are woken: a
+    /// sleeper is held by a constraint, and that force is what the
+    /// constraint carries. (Right after particles were added or removed
+    /// there are no such forces, and the wake-up waits for the next call.)
+    /// Then each free disk that `eligible` admits counts a calm update
+    /// while `|v| + |ω| R` is below `rule.calm_speed`, and falls asleep
+    /// after `rule.calm_updates` in a row ([`Particles::sleep`]).
+    ///
+    /// `calm` holds the counts, one per particle (resized here); the
+    /// caller keeps it with its other per-particle state, through removals
+    /// and checkpoints.
+    pub fn update_sleep(
+        &mut self,
+        rule: SleepRule,
+        calm: &mut Vec<u32>,
+        eligible: impl Fn(&Body) -> bool,
+    ) -> Result<(), ContactError> {
+        non_negative("sleep.calm_speed", rule.calm_speed)?;
+        positive("sleep.wake_imbalance", rule.wake_imbalance)?;
+        calm.resize(self.particles.len(), 0);
+        if self.particles.sleeping() > 0 {
+            if let Some((force, _)) = self.forces() {
+                let g = self.config.gravity.length();
+                let p = &self.particles;
+                let wake: Vec<usize> = (0..p.len())
+                    .filter(|&i| {
+                        p.body[i].asleep && force[i].length() > rule.wake_imbalance * p.mass[i] * g
+                    })
+                    .collect();
+                for i in wake {
+                    self.particles.wake(i)?;
+                    calm[i] = 0;
+                }
+            }
+        }
+        let mut fall_asleep = Vec::new();
+        for (i, (b, calm)) in self.particles.body.iter().zip(calm.iter_mut()).enumerate() {
+            if b.asleep || b.fixity.translation || b.fixity.rotation || !eligible(b) {
+                continue;
+            }
+            if b.velocity.length() + b.angular_velocity.abs() * b.radius < rule.calm_speed {
+                *calm += 1;
+                if *calm >= rule.calm_updates.max(1) {
+                    fall_asleep.push(i);
+                }
+            } else {
+                *calm = 0;
+            }
+        }
+        for i in fall_asleep {
+            self.particles.sleep(i)?;
+        }
+        Ok(())
     }
 
     /// Change how the time step is chosen; it is resolved again (and

@@ -55,7 +55,7 @@ mod wall;
 
 pub use engine::{
     BlowUpLimits, ContactHistory, ContactPoint, Engine, EngineConfig, EngineStats, EngineView,
-    ForceHook, StepError, StepInfo, TimeStep,
+    ForceHook, SleepRule, StepError, StepInfo, TimeStep,
 };
 pub use error::{BlowUp, BlowUpQuantity, ContactError};
 pub use glam;

@@ -7,7 +7,8 @@
 
 use dome_contact::glam::DVec2;
 use dome_contact::{
-    ContactLaw, ContactModel, Dashpot, Engine, EngineConfig, ParticleSpec, TimeStep, Wall,
+    ContactLaw, ContactModel, Dashpot, Engine, EngineConfig, ParticleSpec, SleepRule, TimeStep,
+    Wall,
 };
 
 /// A settled layer of 3 rows of 10 disks on a floor, at rest.
@@ -141,4 +142,66 @@ fn a_velocity_set_on_a_sleeper_wakes_it() {
     assert!(!e.particles().bodies()[25].asleep);
     assert_eq!(e.particles().sleeping(), 0);
     assert!(e.particles_mut().sleep(999).is_err());
+}
+
+#[test]
+fn the_sleep_rule_puts_calm_disks_to_sleep_and_wakes_a_loaded_one() {
+    let mut e = settled_layer();
+    let n = e.particles().len();
+    // Stop the disks that roll along the floor (nothing resists rolling).
+    for i in 0..n {
+        e.particles_mut().set_velocity(i, DVec2::ZERO).unwrap();
+        e.particles_mut().set_angular_velocity(i, 0.0).unwrap();
+    }
+    e.run(5_000).unwrap();
+    let rule = SleepRule {
+        calm_speed: 1e-3,
+        calm_updates: 3,
+        wake_imbalance: 0.1,
+    };
+    let mut calm = Vec::new();
+    // The settled layer is at rest; only the disks right of x = 10 m are
+    // eligible, and they sleep at the third calm update, not before.
+    let eligible = |b: &dome_contact::Body| b.position.x > 10.0;
+    let right = e
+        .particles()
+        .bodies()
+        .iter()
+        .filter(|b| eligible(b))
+        .count();
+    assert!(right > 5 && right < n);
+    for update in 1..=3 {
+        assert_eq!(e.particles().sleeping(), 0, "asleep before update {update}");
+        e.step().unwrap();
+        e.update_sleep(rule, &mut calm, eligible).unwrap();
+    }
+    assert_eq!(e.particles().sleeping(), right);
+    assert!(e
+        .particles()
+        .bodies()
+        .iter()
+        .all(|b| b.asleep == eligible(b)));
+    // A disk dropped on the sleepers loads them: some wake.
+    let top = e
+        .particles()
+        .bodies()
+        .iter()
+        .map(|b| b.position.y + b.radius)
+        .fold(0.0, f64::max);
+    e.add_particle(ParticleSpec::new(DVec2::new(15.0, top + 1.0), 0.99, 2500.0))
+        .unwrap();
+    let dropped = n;
+    let mut woken = false;
+    for _ in 0..200 {
+        e.run(20).unwrap();
+        e.update_sleep(rule, &mut calm, eligible).unwrap();
+        woken |= e.particles().sleeping() < right;
+    }
+    assert!(woken, "no sleeper woke under the dropped disk");
+    assert_eq!(calm.len(), dropped + 1);
+    let bad = SleepRule {
+        calm_speed: -1.0,
+        ..rule
+    };
+    assert!(e.update_sleep(bad, &mut calm, |_| true).is_err());
 }

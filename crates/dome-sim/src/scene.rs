@@ -353,7 +353,7 @@ pub struct QuasiStatic {
 }
 
 /// Sleeping talus: a talus disk that has stayed at rest is frozen where it
-/// is (`dome_contact::Particles::sleep`), so that neither it nor its
+/// is (dome-contact's `Engine::update_sleep`), so that neither it nor its
 /// contacts with other sleepers cost anything, until the forces on it say
 /// it is being disturbed. Decided at every phase check, from the state
 /// alone (deterministic, and kept in checkpoints). Core never sleeps.

@@ -547,65 +547,19 @@ impl Simulation {
         Ok(())
     }
 
-    /// `run.sleep`: wake the sleepers whose constraint carries more than
-    /// the set fraction of their weight, then put to sleep the talus disks
-    /// that have been slower than the set fraction of `ascent_speed` (m/s)
-    /// for the set number of checks.
+    /// `run.sleep`: dome-contact's sleep rule for the talus, its calm
+    /// speed a fraction of the history's `ascent_speed` (m/s).
     fn sleep_and_wake(&mut self, ascent_speed: f64) -> Result<(), SimError> {
         let Some(sleep) = self.scene.run.sleep else {
             return Ok(());
         };
-        let n = self.engine.particles().len();
-        self.calm.resize(n, 0);
-        if self.engine.particles().sleeping() > 0 {
-            // Forces of the last step; none just after disks were added
-            // (a new conduit row), and then the next check decides.
-            if let Some((force, _)) = self.engine.forces() {
-                let g = self.engine.config().gravity.length();
-                let p = self.engine.particles();
-                let wake: Vec<usize> = p
-                    .bodies()
-                    .iter()
-                    .zip(&force)
-                    .zip(p.mass())
-                    .enumerate()
-                    .filter(|(_, ((b, f), &m))| {
-                        b.asleep && f.length() > sleep.wake_imbalance * m * g
-                    })
-                    .map(|(i, _)| i)
-                    .collect();
-                for i in wake {
-                    self.engine.particles_mut().wake(i)?;
-                    self.calm[i] = 0;
-                }
-            }
-        }
-        let threshold = sleep.speed_ratio * ascent_speed.abs();
-        let mut fall_asleep = Vec::new();
-        for (i, (b, calm)) in self
-            .engine
-            .particles()
-            .bodies()
-            .iter()
-            .zip(&mut self.calm)
-            .enumerate()
-        {
-            if b.asleep || b.material != TALUS || b.fixity.translation || b.fixity.rotation {
-                continue;
-            }
-            let speed = b.velocity.length() + b.angular_velocity.abs() * b.radius;
-            if speed < threshold {
-                *calm += 1;
-                if *calm >= sleep.checks {
-                    fall_asleep.push(i);
-                }
-            } else {
-                *calm = 0;
-            }
-        }
-        for i in fall_asleep {
-            self.engine.particles_mut().sleep(i)?;
-        }
+        let rule = dome_contact::SleepRule {
+            calm_speed: sleep.speed_ratio * ascent_speed.abs(),
+            calm_updates: sleep.checks,
+            wake_imbalance: sleep.wake_imbalance,
+        };
+        self.engine
+            .update_sleep(rule, &mut self.calm, |b| b.material == TALUS)?;
         Ok(())
     }
 
