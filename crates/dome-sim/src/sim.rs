@@ -338,8 +338,7 @@ impl Simulation {
                     {
                         continue;
                     }
-                    let u = dome_conduit::unit_random(&mut self.rng);
-                    let radius = p.radius * (1.0 + p.spread * (2.0 * u - 1.0));
+                    let radius = self.draw_radius();
                     let spec = ParticleSpec::new(c, radius, density * self.scene.run.mass_scaling)
                         .with_material(material);
                     self.engine.add_particle(spec)?;
@@ -347,6 +346,14 @@ impl Simulation {
             }
         }
         Ok(())
+    }
+
+    /// The next disk radius of the seeded draw: uniform in
+    /// `radius × (1 ± spread)` (m).
+    fn draw_radius(&mut self) -> f64 {
+        let p = self.scene.particles;
+        let u = dome_conduit::unit_random(&mut self.rng);
+        p.radius * (1.0 + p.spread * (2.0 * u - 1.0))
     }
 
     /// A row of core disks across the conduit at height `y`; fixed and
@@ -360,8 +367,7 @@ impl Simulation {
         let density = self.scene.materials.core.density * self.scene.run.mass_scaling;
         let mut added = Vec::with_capacity(n);
         for k in 0..n {
-            let u = dome_conduit::unit_random(&mut self.rng);
-            let radius = p.radius * (1.0 + p.spread * (2.0 * u - 1.0));
+            let radius = self.draw_radius();
             let mut spec =
                 ParticleSpec::new(DVec2::new(x0 + k as f64 * spacing, y), radius, density)
                     .with_material(CORE);
