@@ -3,7 +3,7 @@
 //! guard watches the dome's inertial number.
 #![allow(clippy::unwrap_used)]
 
-use dome_sim::{Scene, SceneError, SimError, Simulation};
+use dome_sim::{Record, Scene, SceneError, SimError, Simulation};
 
 fn quick(compression: f64) -> Scene {
     let mut scene = Scene::builtin("quick").unwrap();
@@ -193,41 +193,59 @@ fn quick_between_aprons(sleep: Option<dome_sim::Sleep>) -> Scene {
 #[test]
 fn sleeping_talus_at_rest_leaves_the_dome_within_its_noise() {
     // The aprons settle and sleep; the dome's own talus sleeps when calm
-    // and wakes when loaded. Chaos makes any change of the rounding move a
-    // quick dome by up to ~10 % (docs/speed-accuracy.md); measured here:
-    // H +6.4 %, R_2D +0.6 %.
-    let awake = run(quick_between_aprons(None), 1800.0).unwrap();
-    let sleeping = run(
-        quick_between_aprons(Some(dome_sim::Sleep::default())),
-        1800.0,
-    )
-    .unwrap();
-    let (a, s) = (
-        *awake.records().last().unwrap(),
-        *sleeping.records().last().unwrap(),
-    );
-    assert_eq!(a.sleeping, 0);
-    // Most of the 144 apron disks sleep, and sleepers are woken: the count
-    // falls at some record.
-    let peak = sleeping.records().iter().map(|r| r.sleeping).max().unwrap();
-    assert!(peak > 100, "at most {peak} asleep");
-    assert!(
-        sleeping
-            .records()
-            .windows(2)
-            .any(|w| w[1].sleeping < w[0].sleeping),
-        "no sleeper was ever woken"
-    );
-    for (what, x, reference) in [
-        ("H", s.height, a.height),
-        ("R_2D", s.radius_2d, a.radius_2d),
-    ] {
+    // and wakes when loaded. A dome's growth is chaotic: any change of the
+    // rounding moves one run's R_2D by about 10 % (over seeds 7 to 12
+    // awake: R_2D 35.0-43.8 m, standard deviation 7 %; H 25.0-28.3 m,
+    // 4 %), so a single pair of runs cannot tell sleeping from noise (one
+    // did not, after a change of the bonds' summation order). Three seeds
+    // each: the standard error of the difference of the means is 4.3 % in
+    // R_2D (sleeping runs scatter 2.4 %), and the bound is three of those.
+    // Measured: H +2.3 %, R_2D -5.3 % (over six seeds: +1.5 %, -2.5 %).
+    let seeds = [0, 1, 2];
+    let runs = |sleep: Option<dome_sim::Sleep>| -> Vec<Simulation> {
+        seeds
+            .iter()
+            .map(|&k| {
+                let mut scene = quick_between_aprons(sleep);
+                scene.particles.seed += k;
+                run(scene, 1800.0).unwrap()
+            })
+            .collect()
+    };
+    let awake = runs(None);
+    let sleeping = runs(Some(dome_sim::Sleep::default()));
+    let last = |sim: &Simulation| *sim.records().last().unwrap();
+    for sim in &awake {
+        assert_eq!(last(sim).sleeping, 0);
+    }
+    for sim in &sleeping {
+        // Most of the 144 apron disks sleep, and sleepers are woken: the
+        // count falls at some record.
+        let peak = sim.records().iter().map(|r| r.sleeping).max().unwrap();
+        assert!(peak > 100, "at most {peak} asleep");
         assert!(
-            (x / reference - 1.0).abs() < 0.10,
-            "{what}: {x:.2} m asleep, {reference:.2} m awake"
+            sim.records()
+                .windows(2)
+                .any(|w| w[1].sleeping < w[0].sleeping),
+            "no sleeper was ever woken"
+        );
+        let s = last(sim);
+        approx::assert_relative_eq!(s.erupted_volume, s.history_volume, max_relative = 0.02);
+    }
+    let mean = |runs: &[Simulation], f: fn(&Record) -> f64| {
+        runs.iter().map(|sim| f(&last(sim))).sum::<f64>() / runs.len() as f64
+    };
+    for (what, f) in [
+        ("H", (|r: &Record| r.height) as fn(&Record) -> f64),
+        ("R_2D", |r: &Record| r.radius_2d),
+    ] {
+        let (x, reference) = (mean(&sleeping, f), mean(&awake, f));
+        assert!(
+            (x / reference - 1.0).abs() < 0.13,
+            "{what}: {x:.2} m asleep, {reference:.2} m awake (means of {} seeds)",
+            seeds.len()
         );
     }
-    approx::assert_relative_eq!(s.erupted_volume, s.history_volume, max_relative = 0.02);
 }
 
 #[test]
