@@ -40,10 +40,50 @@ pub struct Args {
     /// Output directory (default `out/tradeoff/<scene name>`).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Devices to move (comma-separated); the reference always runs.
+    /// Default: all of them.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = Device::ALL)]
+    devices: Vec<Device>,
     /// Draw the chart again from the output directory's `tradeoff.json`
     /// (no runs), with this noise floor (%, from its `tradeoff.md`).
     #[arg(long)]
     replot_noise: Option<f64>,
+}
+
+/// The devices of the ladder, each moved alone from the reference.
+#[derive(Clone, Copy, PartialEq, Eq, Debug, clap::ValueEnum)]
+enum Device {
+    /// Mass scaling s × 10, 100, 1000.
+    MassScaling,
+    /// Time compression c = 2 … 32.
+    TimeCompression,
+    /// Time-step fraction 0.5, 0.9, 1, 1.1.
+    TimeStep,
+    /// Young's moduli × 0.3, 0.1, 0.03.
+    SofterContacts,
+    /// Neighbour skin 0.1 R and 1 R.
+    Skin,
+    /// The scene's own settings.
+    SceneDefaults,
+}
+
+impl Device {
+    const ALL: [Device; 6] = [
+        Device::MassScaling,
+        Device::TimeCompression,
+        Device::TimeStep,
+        Device::SofterContacts,
+        Device::Skin,
+        Device::SceneDefaults,
+    ];
+}
+
+impl std::fmt::Display for Device {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        use clap::ValueEnum;
+        let value = self.to_possible_value().ok_or(std::fmt::Error)?;
+        f.write_str(value.get_name())
+    }
 }
 
 /// One setting of the ladder.
@@ -83,7 +123,7 @@ struct Outcome {
     records: Vec<Vec<Record>>,
 }
 
-fn ladder(base: &Scene, reference: &Scene) -> Vec<Rung> {
+fn ladder(base: &Scene, reference: &Scene, devices: &[Device]) -> Vec<Rung> {
     let mut rungs = vec![Rung {
         device: "reference",
         setting: format!(
@@ -103,29 +143,45 @@ fn ladder(base: &Scene, reference: &Scene) -> Vec<Rung> {
         });
     };
     let s0 = reference.run.mass_scaling;
-    for k in [10.0, 100.0, 1000.0] {
+    let with = |d: Device| devices.contains(&d);
+    for k in [10.0, 100.0, 1000.0]
+        .into_iter()
+        .filter(|_| with(Device::MassScaling))
+    {
         add("mass scaling", format!("s = {}", number(s0 * k)), &|s| {
             s.run.mass_scaling = s0 * k
         });
     }
-    for c in [2.0, 4.0, 8.0, 16.0, 32.0] {
+    for c in [2.0, 4.0, 8.0, 16.0, 32.0]
+        .into_iter()
+        .filter(|_| with(Device::TimeCompression))
+    {
         add("time compression", format!("c = {c}"), &|s| {
             s.run.time_compression = c
         });
     }
-    for f in [0.5, 0.9, 1.0, 1.1] {
+    for f in [0.5, 0.9, 1.0, 1.1]
+        .into_iter()
+        .filter(|_| with(Device::TimeStep))
+    {
         add("time step", format!("Δt = {f} Δt_crit"), &|s| {
             s.run.time_step_fraction = f
         });
     }
-    for e in [0.3, 0.1, 0.03] {
+    for e in [0.3, 0.1, 0.03]
+        .into_iter()
+        .filter(|_| with(Device::SofterContacts))
+    {
         add("softer contacts", format!("E × {e}"), &|s| {
             s.materials.core.youngs_modulus *= e;
             s.materials.talus.youngs_modulus *= e;
         });
     }
-    for k in [0.1, 1.0] {
+    for k in [0.1, 1.0].into_iter().filter(|_| with(Device::Skin)) {
         add("skin", format!("skin = {k} R"), &|s| s.run.skin_ratio = k);
+    }
+    if !with(Device::SceneDefaults) {
+        return rungs;
     }
     rungs.push(Rung {
         device: "scene defaults",
@@ -292,7 +348,7 @@ pub fn run(args: &Args) -> Result<()> {
         .unwrap_or((base.run.mass_scaling / 10.0).max(1.0));
     reference.run.time_compression = 1.0;
     reference.run.time_step_fraction = args.reference_step_fraction;
-    let rungs = ladder(&base, &reference);
+    let rungs = ladder(&base, &reference, &args.devices);
     let out = args
         .out
         .clone()
