@@ -63,17 +63,21 @@ enum Device {
     SofterContacts,
     /// Neighbour skin 0.1 R and 1 R.
     Skin,
+    /// Coarser disks: the radius × 1.5, 2, 3 (a disk count ∝ R⁻², a step
+    /// ∝ R: the cost falls as R⁻³).
+    ParticleSize,
     /// The scene's own settings.
     SceneDefaults,
 }
 
 impl Device {
-    const ALL: [Device; 6] = [
+    const ALL: [Device; 7] = [
         Device::MassScaling,
         Device::TimeCompression,
         Device::TimeStep,
         Device::SofterContacts,
         Device::Skin,
+        Device::ParticleSize,
         Device::SceneDefaults,
     ];
 }
@@ -179,6 +183,14 @@ fn ladder(base: &Scene, reference: &Scene, devices: &[Device]) -> Vec<Rung> {
     }
     for k in [0.1, 1.0].into_iter().filter(|_| with(Device::Skin)) {
         add("skin", format!("skin = {k} R"), &|s| s.run.skin_ratio = k);
+    }
+    for k in [1.5, 2.0, 3.0]
+        .into_iter()
+        .filter(|_| with(Device::ParticleSize))
+    {
+        add("particle size", format!("R × {k}"), &|s| {
+            s.particles.radius *= k
+        });
     }
     if !with(Device::SceneDefaults) {
         return rungs;
@@ -589,6 +601,7 @@ where
         ("time step", RGBColor(0, 150, 0)),
         ("softer contacts", MAGENTA),
         ("skin", RGBColor(200, 130, 0)),
+        ("particle size", CYAN),
     ];
     let point = |o: &Outcome| {
         (
