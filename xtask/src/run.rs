@@ -24,21 +24,34 @@ pub struct Args {
     /// VTK frames and `dome.pvd` then start again from the resume).
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// Change a setting of the scene, by its path in the TOML form
+    /// (repeatable), e.g. `--set particles.radius=4.5`. The default output
+    /// directory then carries the settings in its name.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub settings: Vec<String>,
 }
 
 /// Run the scene to its duration.
 pub fn run(args: &Args) -> Result<()> {
-    let scene = if Scene::BUILTIN.contains(&args.scene.as_str()) {
+    let mut scene = if Scene::BUILTIN.contains(&args.scene.as_str()) {
         Scene::builtin(&args.scene)?
     } else {
         let text = std::fs::read_to_string(&args.scene)
             .with_context(|| format!("reading {}", args.scene))?;
         Scene::from_toml(&text)?
     };
+    let mut dir_name = scene.name.clone();
+    for setting in &args.settings {
+        let (path, value) = setting
+            .split_once('=')
+            .with_context(|| format!("--set {setting}: expected PATH=VALUE"))?;
+        scene.set(path.trim(), value.trim())?;
+        dir_name.push_str(&format!("+{}={}", path.trim(), value.trim()));
+    }
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+        .unwrap_or_else(|| PathBuf::from("out").join(&dir_name));
     std::fs::create_dir_all(&out)?;
     std::fs::write(out.join("scene.toml"), scene.to_toml()?)?;
     let duration = scene.run.duration;

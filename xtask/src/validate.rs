@@ -76,6 +76,7 @@ pub fn run(args: &Args) -> Result<()> {
                 out: Some(dir),
                 checkpoint_every: args.checkpoint_every,
                 resume,
+                settings: Vec::new(),
             })?;
         }
     }

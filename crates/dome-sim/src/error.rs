@@ -25,6 +25,17 @@ pub enum SceneError {
     /// No built-in scene has this name.
     #[error("no built-in scene is called {0:?}")]
     UnknownScene(String),
+    /// A `path = value` setting ([`crate::Scene::set`]) names no table of
+    /// the scene, or its value is not a TOML value.
+    #[error("setting {path} = {value:?}: {reason}")]
+    BadSetting {
+        /// The dotted path, e.g. `particles.radius`.
+        path: String,
+        /// The value as given.
+        value: String,
+        /// Why it was refused.
+        reason: String,
+    },
 }
 
 /// Why a simulation could not be built or stepped.

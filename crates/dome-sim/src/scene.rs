@@ -362,9 +362,9 @@ pub struct QuasiStatic {
 /// contacts and its weight) is what the constraint carries. A disk put to
 /// sleep at rest carries almost nothing; a disk that a flowing neighbour
 /// pushes, or whose support went, carries a fraction of its weight and is
-/// woken.
+/// woken. Fields left out of `[run.sleep]` take their defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct Sleep {
     /// A talus disk falls asleep when its speed, `|v| + |ω| R`, has stayed
     /// below this fraction of the history's current ascent speed in the
@@ -407,6 +407,58 @@ impl Scene {
     /// The scene as TOML text.
     pub fn to_toml(&self) -> Result<String, SceneError> {
         toml::to_string(self).map_err(|e| SceneError::Parse(e.to_string()))
+    }
+
+    /// Change one setting by its dotted path in the TOML form, e.g.
+    /// `("particles.radius", "4.5")` or `("run.sleep.checks", "20")`; the
+    /// value is TOML (a bare word is taken as a string). Missing optional
+    /// tables (`run.sleep`) are created. The changed scene is checked as a
+    /// whole: an unknown field or an invalid value is refused with the
+    /// scene's own errors, and `self` is then left unchanged.
+    ///
+    /// ```
+    /// use dome_sim::Scene;
+    /// let mut scene = Scene::builtin("shv_0.6")?;
+    /// scene.set("particles.radius", "4.5")?;
+    /// assert_eq!(scene.particles.radius, 4.5);
+    /// assert!(scene.set("particles.radius", "-1").is_err());
+    /// assert!(scene.set("particles.radus", "2").is_err());
+    /// assert_eq!(scene.particles.radius, 4.5);
+    /// # Ok::<(), dome_sim::SceneError>(())
+    /// ```
+    pub fn set(&mut self, path: &str, value: &str) -> Result<(), SceneError> {
+        let bad = |reason: String| SceneError::BadSetting {
+            path: path.to_string(),
+            value: value.to_string(),
+            reason,
+        };
+        let mut root: toml::Table =
+            toml::from_str(&self.to_toml()?).map_err(|e| bad(e.to_string()))?;
+        let mut new = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        let keys: Vec<&str> = path.split('.').collect();
+        let (last, tables) = keys
+            .split_last()
+            .filter(|(last, _)| !last.is_empty())
+            .ok_or_else(|| bad("empty path".to_string()))?;
+        let mut table = &mut root;
+        for key in tables {
+            let entry = table
+                .entry(key.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            table = entry
+                .as_table_mut()
+                .ok_or_else(|| bad(format!("{key} is a value, not a table")))?;
+        }
+        // `radius = 4` means 4.0 where the scene holds a float.
+        if let (Some(toml::Value::Float(_)), toml::Value::Integer(i)) = (table.get(*last), &new) {
+            new = toml::Value::Float(*i as f64);
+        }
+        table.insert(last.to_string(), new);
+        *self = Self::from_toml(&toml::to_string(&root).map_err(|e| bad(e.to_string()))?)?;
+        Ok(())
     }
 
     /// The built-in scenes, by name.

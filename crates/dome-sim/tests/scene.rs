@@ -161,3 +161,54 @@ fn every_built_in_scene_parses_builds_and_steps() {
         assert!(sim.erupted_volume() > 0.0, "{name}");
     }
 }
+
+#[test]
+fn one_setting_changes_by_its_path_and_bad_ones_leave_the_scene_as_it_was() {
+    let original = Scene::builtin("shv_0.6").unwrap();
+    let mut scene = original.clone();
+    // An integer where the scene holds a float, a nested value, and an
+    // optional table that the scene does not have yet.
+    scene.set("particles.radius", "4").unwrap();
+    scene.set("run.mass_scaling", "1e3").unwrap();
+    scene.set("run.sleep.checks", "20").unwrap();
+    assert_eq!(scene.particles.radius, 4.0);
+    assert_eq!(scene.run.mass_scaling, 1e3);
+    let sleep = scene.run.sleep.unwrap();
+    assert_eq!(sleep.checks, 20);
+    // The rest of the optional table takes its defaults.
+    assert_eq!(sleep.speed_ratio, dome_sim::Sleep::default().speed_ratio);
+    let mut expected = original.clone();
+    expected.particles.radius = 4.0;
+    expected.run.mass_scaling = 1e3;
+    expected.run.sleep = Some(sleep);
+    assert_eq!(scene, expected, "only the three settings changed");
+
+    let before = scene.clone();
+    // Out of range: the scene's own check names the field.
+    match scene.set("particles.radius", "-1") {
+        Err(SceneError::InvalidValue { field, value, .. }) => {
+            assert_eq!((field, value), ("particles.radius", -1.0))
+        }
+        other => panic!("{other:?}"),
+    }
+    // A disk wider than the conduit.
+    match scene.set("particles.radius", "20") {
+        Err(SceneError::InvalidValue { field, .. }) => assert_eq!(field, "particles.radius"),
+        other => panic!("{other:?}"),
+    }
+    // A typo is an unknown field, not a silent new key.
+    match scene.set("particles.radus", "2") {
+        Err(SceneError::Parse(message)) => assert!(message.contains("radus"), "{message}"),
+        other => panic!("{other:?}"),
+    }
+    // A path through a value, an empty path, a string for a number.
+    for (path, value) in [
+        ("particles.radius.x", "1"),
+        ("", "1"),
+        ("particles.", "1"),
+        ("run.duration", "long"),
+    ] {
+        assert!(scene.set(path, value).is_err(), "{path} = {value}");
+    }
+    assert_eq!(scene, before, "refused settings changed the scene");
+}
