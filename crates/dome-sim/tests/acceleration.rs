@@ -277,3 +277,33 @@ fn bad_sleep_settings_are_refused_with_their_field() {
     let scene = quick_between_aprons(Some(good));
     assert_eq!(Scene::from_toml(&scene.to_toml().unwrap()).unwrap(), scene);
 }
+
+#[test]
+fn coarser_disks_take_fewer_steps_and_keep_the_erupted_volume() {
+    // The particle-size device: a disk's mass goes as R², a contact's
+    // stiffness does not depend on R, so the step grows about as R (and
+    // the disk count falls as R⁻²). Measured: 165,955 steps at 1.5 m and
+    // 83,736 at 3 m over 900 s of the quick scene.
+    let at = |radius: f64| {
+        let mut scene = quick(1.0);
+        scene.set("particles.radius", &radius.to_string()).unwrap();
+        run(scene, 900.0).unwrap()
+    };
+    let (fine, coarse) = (at(1.5), at(3.0));
+    let steps = |sim: &Simulation| sim.engine().steps() as f64;
+    let ratio = steps(&fine) / steps(&coarse);
+    assert!(
+        (1.7..2.4).contains(&ratio),
+        "steps at R over steps at 2R: {ratio}"
+    );
+    let disks = |sim: &Simulation| sim.engine().particles().len() as f64;
+    let fewer = disks(&fine) / disks(&coarse);
+    assert!(
+        (3.0..5.5).contains(&fewer),
+        "disks at R over disks at 2R: {fewer}"
+    );
+    for sim in [&fine, &coarse] {
+        let r = sim.records().last().unwrap();
+        approx::assert_relative_eq!(r.erupted_volume, r.history_volume, max_relative = 0.02);
+    }
+}
