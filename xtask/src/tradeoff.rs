@@ -618,6 +618,10 @@ where
     let mut failed = 0i32;
     for (device, colour) in devices {
         let line: Vec<&Outcome> = outcomes.iter().filter(|o| o.device == device).collect();
+        if line.is_empty() {
+            // Left out of this ladder (--devices): not in the legend either.
+            continue;
+        }
         let ran: Vec<(f64, f64)> = line
             .iter()
             .filter(|o| o.failure.is_none())
