@@ -208,9 +208,15 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
             std::fs::copy(&picture, figures.join(format!("{name}_dome.png")))?;
         }
         if let Some(r) = run.records.last() {
+            // The SHV references are 23-day heights: a shorter run has none.
+            let shv_short = r.time < 22.5 * DAY;
             let (reference, what) = match name {
+                "shv_0.6" | "shv_0.9" if shv_short => (
+                    f64::NAN,
+                    "none before 23 d (the references are 23-day heights)",
+                ),
                 "shv_0.6" => (91.0, "91 observed at 23 d"),
-                "shv_0.9" => (107.0, "107 simulated by the paper"),
+                "shv_0.9" => (107.0, "107 simulated by the paper at 23 d"),
                 "fig6_endogenous" | "fig6_pelean" => (f64::NAN, "no height given"),
                 _ => (
                     eq20(
@@ -325,7 +331,16 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
                     (1.4786, 0.9662)
                 };
                 let tau0a = if name == "shv_0.6" { 0.6e6 } else { 0.894e6 };
-                if let Some(r) = at(&run.records, 23.0 * DAY) {
+                let reached = run.records.last().map_or(0.0, |r| r.time);
+                if reached < 22.5 * DAY {
+                    row(
+                        &mut out,
+                        "H at 23 d (m)",
+                        format!("not yet: the run reached {:.1} d", reached / DAY),
+                        "91 observed; the paper's 23-day values".into(),
+                        String::new(),
+                    );
+                } else if let Some(r) = at(&run.records, 23.0 * DAY) {
                     let h20 = eq20(tau0a, fit_s, fit_a, r.time);
                     row(
                         &mut out,
