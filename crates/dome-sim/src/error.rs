@@ -25,8 +25,9 @@ pub enum SceneError {
     /// No built-in scene has this name.
     #[error("no built-in scene is called {0:?}")]
     UnknownScene(String),
-    /// A `path = value` setting ([`crate::Scene::set`]) names no table of
-    /// the scene, or its value is not a TOML value.
+    /// A `path = value` setting ([`crate::Scene::set`]) has an empty path
+    /// or goes through a value (`particles.radius.x`). Unknown fields are
+    /// [`SceneError::Parse`], as in a scene file.
     #[error("setting {path} = {value:?}: {reason}")]
     BadSetting {
         /// The dotted path, e.g. `particles.radius`.
