@@ -118,11 +118,17 @@ fn row(out: &mut String, quantity: &str, project: String, paper: String, differe
     let _ = writeln!(out, "| {quantity} | {project} | {paper} | {difference} |");
 }
 
-fn table_head(out: &mut String, name: &str, run: &Run) {
+fn table_head(out: &mut String, name: &str, run: &Run, picture: bool) {
     let last = run.records.last();
+    // A run still in progress has no picture yet.
+    let picture = if picture {
+        format!("![{name} at the end of its run](figures/paper/{name}_dome.png)\n\n")
+    } else {
+        String::new()
+    };
     let _ = writeln!(
         out,
-        "\n### {name}\n\n![{name} at the end of its run](figures/paper/{name}_dome.png)\n\nRun to {:.2} days ({} steps; core {}, talus {}, bonds {} at the end).\n",
+        "\n### {name}\n\n{picture}Run to {:.2} days ({} steps; core {}, talus {}, bonds {} at the end).\n",
         last.map_or(0.0, |r| r.time / DAY),
         last.map_or(0, |r| r.step),
         last.map_or(0, |r| r.core),
@@ -200,13 +206,13 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
             missing.push(name);
             continue;
         };
-        table_head(&mut out, name, &run);
         // The run's last picture beside its table.
         let picture = runs.join(name).join("dome.png");
         if picture.exists() {
             std::fs::create_dir_all(figures)?;
             std::fs::copy(&picture, figures.join(format!("{name}_dome.png")))?;
         }
+        table_head(&mut out, name, &run, picture.exists());
         if let Some(r) = run.records.last() {
             // The SHV references are 23-day heights: a shorter run has none.
             let shv_short = r.time < 22.5 * DAY;
