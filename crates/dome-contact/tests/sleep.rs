@@ -55,6 +55,15 @@ fn positions(e: &Engine) -> Vec<(u64, u64)> {
         .collect()
 }
 
+/// The highest point of any disk (m).
+fn top_of(e: &Engine) -> f64 {
+    e.particles()
+        .bodies()
+        .iter()
+        .map(|b| b.position.y + b.radius)
+        .fold(0.0, f64::max)
+}
+
 #[test]
 fn sleepers_stay_put_and_keep_their_forces_through_rebuilds() {
     let mut e = settled_layer();
@@ -99,12 +108,7 @@ fn a_falling_disk_rests_on_sleepers_and_a_woken_disk_moves() {
         e.particles_mut().sleep(i).unwrap();
     }
     let before = positions(&e);
-    let top = e
-        .particles()
-        .bodies()
-        .iter()
-        .map(|b| b.position.y + b.radius)
-        .fold(0.0, f64::max);
+    let top = top_of(&e);
     let drop = e
         .add_particle(ParticleSpec::new(DVec2::new(9.5, top + 3.0), 0.99, 2500.0))
         .unwrap();
@@ -182,12 +186,7 @@ fn the_sleep_rule_puts_calm_disks_to_sleep_and_wakes_a_loaded_one() {
         .iter()
         .all(|b| b.asleep == eligible(b)));
     // A disk dropped on the sleepers loads them: some wake.
-    let top = e
-        .particles()
-        .bodies()
-        .iter()
-        .map(|b| b.position.y + b.radius)
-        .fold(0.0, f64::max);
+    let top = top_of(&e);
     e.add_particle(ParticleSpec::new(DVec2::new(15.0, top + 1.0), 0.99, 2500.0))
         .unwrap();
     let dropped = n;
