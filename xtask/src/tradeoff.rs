@@ -71,6 +71,19 @@ enum Device {
 }
 
 impl Device {
+    /// The rung label in tables, charts and `tradeoff.json`.
+    fn label(self) -> &'static str {
+        match self {
+            Device::MassScaling => "mass scaling",
+            Device::TimeCompression => "time compression",
+            Device::TimeStep => "time step",
+            Device::SofterContacts => "softer contacts",
+            Device::Skin => "skin",
+            Device::ParticleSize => "particle size",
+            Device::SceneDefaults => "scene defaults",
+        }
+    }
+
     const ALL: [Device; 7] = [
         Device::MassScaling,
         Device::TimeCompression,
@@ -137,74 +150,62 @@ fn ladder(base: &Scene, reference: &Scene, devices: &[Device]) -> Vec<Rung> {
         ),
         scene: reference.clone(),
     }];
-    let mut add = |device: &'static str, setting: String, f: &dyn Fn(&mut Scene)| {
+    let mut add = |device: Device, setting: String, f: &dyn Fn(&mut Scene)| {
+        if !devices.contains(&device) {
+            return;
+        }
         let mut scene = reference.clone();
         f(&mut scene);
         rungs.push(Rung {
-            device,
+            device: device.label(),
             setting,
             scene,
         });
     };
     let s0 = reference.run.mass_scaling;
-    let with = |d: Device| devices.contains(&d);
-    for k in [10.0, 100.0, 1000.0]
-        .into_iter()
-        .filter(|_| with(Device::MassScaling))
-    {
-        add("mass scaling", format!("s = {}", number(s0 * k)), &|s| {
-            s.run.mass_scaling = s0 * k
-        });
+    for k in [10.0, 100.0, 1000.0] {
+        add(
+            Device::MassScaling,
+            format!("s = {}", number(s0 * k)),
+            &|s| s.run.mass_scaling = s0 * k,
+        );
     }
-    for c in [2.0, 4.0, 8.0, 16.0, 32.0]
-        .into_iter()
-        .filter(|_| with(Device::TimeCompression))
-    {
-        add("time compression", format!("c = {c}"), &|s| {
+    for c in [2.0, 4.0, 8.0, 16.0, 32.0] {
+        add(Device::TimeCompression, format!("c = {c}"), &|s| {
             s.run.time_compression = c
         });
     }
-    for f in [0.5, 0.9, 1.0, 1.1]
-        .into_iter()
-        .filter(|_| with(Device::TimeStep))
-    {
-        add("time step", format!("Δt = {f} Δt_crit"), &|s| {
+    for f in [0.5, 0.9, 1.0, 1.1] {
+        add(Device::TimeStep, format!("Δt = {f} Δt_crit"), &|s| {
             s.run.time_step_fraction = f
         });
     }
-    for e in [0.3, 0.1, 0.03]
-        .into_iter()
-        .filter(|_| with(Device::SofterContacts))
-    {
-        add("softer contacts", format!("E × {e}"), &|s| {
+    for e in [0.3, 0.1, 0.03] {
+        add(Device::SofterContacts, format!("E × {e}"), &|s| {
             s.materials.core.youngs_modulus *= e;
             s.materials.talus.youngs_modulus *= e;
         });
     }
-    for k in [0.1, 1.0].into_iter().filter(|_| with(Device::Skin)) {
-        add("skin", format!("skin = {k} R"), &|s| s.run.skin_ratio = k);
+    for k in [0.1, 1.0] {
+        add(Device::Skin, format!("skin = {k} R"), &|s| {
+            s.run.skin_ratio = k
+        });
     }
-    for k in [1.5, 2.0, 3.0]
-        .into_iter()
-        .filter(|_| with(Device::ParticleSize))
-    {
-        add("particle size", format!("R × {k}"), &|s| {
+    for k in [1.5, 2.0, 3.0] {
+        add(Device::ParticleSize, format!("R × {k}"), &|s| {
             s.particles.radius *= k
         });
     }
-    if !with(Device::SceneDefaults) {
-        return rungs;
-    }
-    rungs.push(Rung {
-        device: "scene defaults",
-        setting: format!(
+    add(
+        Device::SceneDefaults,
+        format!(
             "s = {}, c = {}, Δt = {} Δt_crit",
             number(base.run.mass_scaling),
             base.run.time_compression,
             base.run.time_step_fraction
         ),
-        scene: base.clone(),
-    });
+        &|s| *s = base.clone(),
+    );
     rungs
 }
 
@@ -596,12 +597,12 @@ where
         .y_desc("largest |error| in H and R_2D (%); failed rungs at the top, the reference at the bottom")
         .draw()?;
     let devices = [
-        ("mass scaling", RED),
-        ("time compression", BLUE),
-        ("time step", RGBColor(0, 150, 0)),
-        ("softer contacts", MAGENTA),
-        ("skin", RGBColor(200, 130, 0)),
-        ("particle size", CYAN),
+        (Device::MassScaling.label(), RED),
+        (Device::TimeCompression.label(), BLUE),
+        (Device::TimeStep.label(), RGBColor(0, 150, 0)),
+        (Device::SofterContacts.label(), MAGENTA),
+        (Device::Skin.label(), RGBColor(200, 130, 0)),
+        (Device::ParticleSize.label(), CYAN),
     ];
     let point = |o: &Outcome| {
         (
@@ -668,7 +669,10 @@ where
             .label("noise floor: standard error of the reference's seed mean")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
     }
-    if let Some(d) = outcomes.iter().find(|o| o.device == "scene defaults") {
+    if let Some(d) = outcomes
+        .iter()
+        .find(|o| o.device == Device::SceneDefaults.label())
+    {
         let p = point(d);
         chart
             .draw_series(std::iter::once(TriangleMarker::new(p, 9, BLACK.filled())))?
