@@ -57,19 +57,25 @@ fn load_all(dir: &Path, names: &[&str]) -> Result<Vec<Run>> {
 
 /// How a series is drawn.
 #[derive(Clone, Copy)]
-enum Style {
+pub enum Style {
     /// A simulated curve, in a colour of the palette.
     Model(usize),
     /// An analytical curve: dashed, in the faded colour of model `k`.
     Analytic(usize),
     /// Observations: black squares.
     Observed,
+    /// A mean over runs: a thick black line.
+    Mean,
 }
 
-struct Series {
-    label: String,
-    points: Vec<(f64, f64)>,
-    style: Style,
+/// A labelled curve of a chart.
+pub struct Series {
+    /// The legend's text.
+    pub label: String,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+    /// How it is drawn.
+    pub style: Style,
 }
 
 const PALETTE: [RGBColor; 4] = [RED, BLUE, RGBColor(0, 150, 0), MAGENTA];
@@ -117,7 +123,13 @@ fn label(run: &Run) -> String {
 }
 
 /// Draw `series` to `<out>/<stem>.svg` and `.png`.
-fn draw(out: &Path, stem: &str, title: &str, axes: (&str, &str), series: &[Series]) -> Result<()> {
+pub fn draw(
+    out: &Path,
+    stem: &str,
+    title: &str,
+    axes: (&str, &str),
+    series: &[Series],
+) -> Result<()> {
     for ext in ["svg", "png"] {
         let path = out.join(format!("{stem}.{ext}"));
         let size = (900, 600);
@@ -188,6 +200,14 @@ where
                     .label(s.label.clone())
                     .legend(move |(x, y)| {
                         PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                    });
+            }
+            Style::Mean => {
+                chart
+                    .draw_series(LineSeries::new(s.points.clone(), BLACK.stroke_width(4)))?
+                    .label(s.label.clone())
+                    .legend(|(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(4))
                     });
             }
             Style::Observed => {

@@ -6,7 +6,9 @@ use clap::{Parser, Subcommand};
 mod bench_lammps;
 mod bench_step;
 mod blake;
+mod ensemble;
 mod figures;
+mod jobs;
 mod rheometer;
 mod run;
 mod tradeoff;
@@ -30,6 +32,8 @@ enum Command {
     Blake(blake::Args),
     /// Run a dome scene (built-in name or TOML file) and write its outputs.
     Run(run::Args),
+    /// Run a scene over several seeds side by side: mean and spread of H, R_2D, τ₀ₐ, against a reference.
+    Ensemble(ensemble::Args),
     /// Draw the paper's Figs. 6, 7, 9, 10, 12, 14, 15 from run outputs, with Blake's curves.
     Figures(figures::Args),
     /// Run a scene at a ladder of accelerations and chart wall time against error.
@@ -45,6 +49,7 @@ fn main() -> Result<()> {
         Command::BenchStep(args) => bench_step::run(&args),
         Command::BenchLammps(args) => bench_lammps::run(&args),
         Command::Blake(args) => blake::run(&args),
+        Command::Ensemble(args) => ensemble::run(&args),
         Command::Figures(args) => figures::run(&args),
         Command::Rheometer(args) => rheometer::run(&args),
         Command::Run(args) => run::run(&args),

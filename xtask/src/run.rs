@@ -31,23 +31,30 @@ pub struct Args {
     pub settings: Vec<String>,
 }
 
-/// Run the scene to its duration.
-pub fn run(args: &Args) -> Result<()> {
-    let mut scene = if Scene::BUILTIN.contains(&args.scene.as_str()) {
-        Scene::builtin(&args.scene)?
+/// A built-in scene by name, or a scene file, with `settings` (`PATH=VALUE`,
+/// as `--set` takes them) applied; and the name of its default output
+/// directory: the scene's name followed by the settings.
+pub fn load_scene(scene: &str, settings: &[String]) -> Result<(Scene, String)> {
+    let mut scene = if Scene::BUILTIN.contains(&scene) {
+        Scene::builtin(scene)?
     } else {
-        let text = std::fs::read_to_string(&args.scene)
-            .with_context(|| format!("reading {}", args.scene))?;
+        let text = std::fs::read_to_string(scene).with_context(|| format!("reading {scene}"))?;
         Scene::from_toml(&text)?
     };
     let mut dir_name = scene.name.clone();
-    for setting in &args.settings {
+    for setting in settings {
         let (path, value) = setting
             .split_once('=')
             .with_context(|| format!("--set {setting}: expected PATH=VALUE"))?;
         scene.set(path.trim(), value.trim())?;
         dir_name.push_str(&format!("+{}={}", path.trim(), value.trim()));
     }
+    Ok((scene, dir_name))
+}
+
+/// Run the scene to its duration.
+pub fn run(args: &Args) -> Result<()> {
+    let (scene, dir_name) = load_scene(&args.scene, &args.settings)?;
     let out = args
         .out
         .clone()

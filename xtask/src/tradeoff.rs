@@ -4,10 +4,9 @@
 //! device stops being stable or quasi-static marked.
 
 use std::path::PathBuf;
-use std::sync::Mutex;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use dome_sim::{Record, Scene, Simulation};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -343,13 +342,7 @@ fn nearest(records: &[Record], time: f64) -> Option<&Record> {
 
 /// Run the ladder and write the chart, the table and the JSON.
 pub fn run(args: &Args) -> Result<()> {
-    let mut base = if Scene::BUILTIN.contains(&args.scene.as_str()) {
-        Scene::builtin(&args.scene)?
-    } else {
-        Scene::from_toml(
-            &std::fs::read_to_string(&args.scene).with_context(|| args.scene.clone())?,
-        )?
-    };
+    let (mut base, _) = crate::run::load_scene(&args.scene, &[])?;
     if let Some(d) = args.duration {
         base.run.duration = d;
     }
@@ -385,48 +378,26 @@ pub fn run(args: &Args) -> Result<()> {
     let jobs: Vec<(usize, u64)> = (0..rungs.len())
         .flat_map(|k| (0..args.seeds.max(1)).map(move |j| (k, j)))
         .collect();
-    let next = Mutex::new(0usize);
-    let results: Mutex<Vec<Vec<Attempt>>> =
-        Mutex::new((0..rungs.len()).map(|_| Vec::new()).collect());
-    std::thread::scope(|scope| -> Result<()> {
-        let mut handles = Vec::new();
-        for _ in 0..args.jobs.max(1) {
-            handles.push(scope.spawn(|| -> Result<()> {
-                let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-                loop {
-                    let job = {
-                        let mut n = next.lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
-                        let job = jobs.get(*n).copied();
-                        *n += 1;
-                        job
-                    };
-                    let Some((k, seed)) = job else {
-                        return Ok(());
-                    };
-                    let rung = &rungs[k];
-                    let mut scene = rung.scene.clone();
-                    scene.particles.seed = scene.particles.seed.wrapping_add(seed);
-                    let a = pool.install(|| attempt(&scene));
-                    println!(
-                        "  {:<17} {:<34} seed +{seed} {:>8.1} s wall {}",
-                        rung.device,
-                        rung.setting,
-                        a.wall_seconds,
-                        a.failure.as_deref().unwrap_or("")
-                    );
-                    results.lock().map_err(|_| anyhow::anyhow!("poisoned"))?[k].push(a);
-                }
-            }));
-        }
-        for h in handles {
-            h.join()
-                .map_err(|_| anyhow::anyhow!("a worker panicked"))??;
-        }
-        Ok(())
+    let attempts = crate::jobs::on_single_threads(args.jobs, jobs.len(), |n| {
+        let (k, seed) = jobs[n];
+        let rung = &rungs[k];
+        let mut scene = rung.scene.clone();
+        scene.particles.seed = scene.particles.seed.wrapping_add(seed);
+        let a = attempt(&scene);
+        println!(
+            "  {:<17} {:<34} seed +{seed} {:>8.1} s wall {}",
+            rung.device,
+            rung.setting,
+            a.wall_seconds,
+            a.failure.as_deref().unwrap_or("")
+        );
+        a
     })?;
+    let mut results: Vec<Vec<Attempt>> = (0..rungs.len()).map(|_| Vec::new()).collect();
+    for (&(k, _), a) in jobs.iter().zip(attempts) {
+        results[k].push(a);
+    }
     let mut outcomes: Vec<Outcome> = results
-        .into_inner()
-        .map_err(|_| anyhow::anyhow!("poisoned"))?
         .into_iter()
         .zip(&rungs)
         .map(|(attempts, rung)| gather(rung, attempts, &times))

@@ -42,6 +42,12 @@ fn experiments() -> impl Iterator<Item = &'static str> {
     Scene::BUILTIN.iter().copied().filter(|n| *n != "quick")
 }
 
+/// The paper's experiment a scene reproduces: a coarse-disk variant
+/// (`shv_0.6_coarse`) is held against the same references as its scene.
+fn experiment_of(name: &str) -> &str {
+    name.strip_suffix("_coarse").unwrap_or(name)
+}
+
 /// Run what is not finished, then report.
 pub fn run(args: &Args) -> Result<()> {
     let names: Vec<String> = if args.only.is_empty() {
@@ -216,7 +222,7 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
         if let Some(r) = run.records.last() {
             // The SHV references are 23-day heights: a shorter run has none.
             let shv_short = r.time < 22.5 * DAY;
-            let (reference, what) = match name {
+            let (reference, what) = match experiment_of(name) {
                 "shv_0.6" | "shv_0.9" if shv_short => (
                     f64::NAN,
                     "none before 23 d (the references are 23-day heights)",
@@ -255,6 +261,7 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
             );
         }
         let tau = run.scene.bonds.shear_strength;
+        let name = experiment_of(name);
         match name {
             "fig6_endogenous" | "fig6_pelean" => {
                 let recs: Vec<&Record> = run.records.iter().filter(|r| r.time > 0.0).collect();

@@ -476,13 +476,16 @@ impl Scene {
             "fig12_radius" => include_str!("../scenes/fig12_radius.toml"),
             "shv_0.6" => include_str!("../scenes/shv_0.6.toml"),
             "shv_0.9" => include_str!("../scenes/shv_0.9.toml"),
+            "shv_0.6_coarse" => include_str!("../scenes/shv_0.6_coarse.toml"),
+            "shv_0.9_coarse" => include_str!("../scenes/shv_0.9_coarse.toml"),
             other => return Err(SceneError::UnknownScene(other.to_string())),
         };
         Self::from_toml(text)
     }
 
-    /// Names of the built-in scenes: `quick` for tests and the README, and
-    /// one per experiment of MODEL.md §9.
+    /// Names of the built-in scenes: `quick` for tests and the README, one
+    /// per experiment of MODEL.md §9, and the SHV scenes with three times
+    /// larger disks (`shv_0.6_coarse`, `shv_0.9_coarse`: R = 4.5 m).
     pub const BUILTIN: &'static [&'static str] = &[
         "quick",
         "fig6_endogenous",
@@ -496,6 +499,8 @@ impl Scene {
         "fig12_radius",
         "shv_0.6",
         "shv_0.9",
+        "shv_0.6_coarse",
+        "shv_0.9_coarse",
     ];
 
     /// The solidus pressure (Pa) the phase rule uses: given, or from the

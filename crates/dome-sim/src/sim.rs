@@ -25,7 +25,7 @@ pub const TALUS: u16 = 1;
 pub const ROCK: u16 = 2;
 
 /// What is recorded at each output time.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Record {
     /// Simulated time (s).
     pub time: f64,

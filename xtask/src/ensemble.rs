@@ -1,0 +1,521 @@
+//! `cargo xtask ensemble <scene>`: one scene over several particle draws
+//! (seeds), run side by side on one thread each, and the mean and spread
+//! of H, R_2D, R_3D and τ₀ₐ over time, against an optional reference run.
+//!
+//! A dome's avalanches are chaotic: one run's H and R_2D carry the noise of
+//! its draw (several per cent with coarse disks), and a seed mean is what
+//! can be compared with a reference or with the paper.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use dome_sim::metrics::DAY;
+use dome_sim::{output, Record, Scene, Simulation};
+use serde::Serialize;
+
+use crate::figures::{self, Series, Style};
+
+/// Arguments of `cargo xtask ensemble`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A built-in scene's name or a scene file (TOML).
+    scene: String,
+    /// Seeds of the particle draws (comma-separated); default the scene's
+    /// seed and the two after it.
+    #[arg(long, value_delimiter = ',')]
+    seeds: Vec<u64>,
+    /// Runs at once, each on one thread.
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Change a setting of the scene, by its path in the TOML form
+    /// (repeatable), as `cargo xtask run --set`.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    settings: Vec<String>,
+    /// Eruption times (s) of the summary table (comma-separated); default a
+    /// quarter, half and the whole of the duration.
+    #[arg(long, value_delimiter = ',')]
+    at: Vec<f64>,
+    /// A run's output directory (`scene.toml` and `time_series.csv`, as
+    /// `cargo xtask run` writes them) to compare the seed mean with, e.g.
+    /// `out/shv_0.6` for the paper-resolution run.
+    #[arg(long)]
+    reference: Option<PathBuf>,
+    /// Output directory (default `out/ensemble/<scene name and settings>`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// One seed's run.
+struct Member {
+    seed: u64,
+    wall_seconds: f64,
+    failure: Option<String>,
+    records: Vec<Record>,
+}
+
+/// The seed statistics at one output time, a row of `ensemble.csv`.
+#[derive(Serialize, Clone, Copy)]
+struct Row {
+    /// Eruption time (s).
+    time: f64,
+    /// Seeds that reached this time.
+    seeds: usize,
+    height_mean: f64,
+    height_sd: f64,
+    radius_2d_mean: f64,
+    radius_2d_sd: f64,
+    radius_3d_eq23_mean: f64,
+    radius_3d_eq23_sd: f64,
+    dome_volume_mean: f64,
+    tau0a_mean: f64,
+    tau0a_sd: f64,
+}
+
+/// Mean and sample standard deviation (0 for one value).
+fn mean_sd(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    if values.len() < 2 {
+        return (mean, 0.0);
+    }
+    let var = values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, var.sqrt())
+}
+
+/// `f` of the records at `time`, linear between the records around it;
+/// `None` outside the run (a thousandth of slack at its end, for the last
+/// record's step overshoot).
+fn value_at(records: &[Record], time: f64, f: fn(&Record) -> f64) -> Option<f64> {
+    let last = records.last()?;
+    if time > last.time * (1.0 + 1e-3) || time < records[0].time {
+        return None;
+    }
+    let k = records.partition_point(|r| r.time < time);
+    let Some(after) = records.get(k) else {
+        return Some(f(last));
+    };
+    if k == 0 || after.time <= time {
+        return Some(f(after));
+    }
+    let before = &records[k - 1];
+    let w = (time - before.time) / (after.time - before.time);
+    Some(f(before) + w * (f(after) - f(before)))
+}
+
+/// The statistics at `time` over the members whose run reached it.
+fn row_at(members: &[&Member], time: f64) -> Option<Row> {
+    let stats = |f: fn(&Record) -> f64| {
+        let values: Vec<f64> = members
+            .iter()
+            .filter_map(|m| value_at(&m.records, time, f))
+            .collect();
+        (!values.is_empty()).then(|| (mean_sd(&values), values.len()))
+    };
+    let ((height_mean, height_sd), seeds) = stats(|r| r.height)?;
+    let ((radius_2d_mean, radius_2d_sd), _) = stats(|r| r.radius_2d)?;
+    let ((radius_3d_eq23_mean, radius_3d_eq23_sd), _) = stats(|r| r.radius_3d_eq23)?;
+    let ((tau0a_mean, tau0a_sd), _) = stats(|r| r.tau0a)?;
+    Some(Row {
+        time,
+        seeds,
+        height_mean,
+        height_sd,
+        radius_2d_mean,
+        radius_2d_sd,
+        radius_3d_eq23_mean,
+        radius_3d_eq23_sd,
+        dome_volume_mean: stats(|r| r.dome_volume)?.0 .0,
+        tau0a_mean,
+        tau0a_sd,
+    })
+}
+
+/// Run one seed to the scene's duration and write its outputs in `dir`.
+fn member(scene: &Scene, seed: u64, dir: &Path) -> Member {
+    let started = Instant::now();
+    let mut scene = scene.clone();
+    scene.particles.seed = seed;
+    let mut records = Vec::new();
+    let mut failure = None;
+    match Simulation::new(scene.clone()) {
+        Err(e) => failure = Some(format!("refused: {e}")),
+        Ok(mut sim) => {
+            if let Err(e) = sim.run_until(scene.run.duration, |_, _| true) {
+                failure = Some(e.to_string());
+            }
+            records = sim.records().to_vec();
+            // The outputs of a run that stopped are kept too: they show
+            // where it went wrong.
+            let written = std::fs::create_dir_all(dir)
+                .map_err(|e| e.to_string())
+                .and_then(|()| scene.to_toml().map_err(|e| e.to_string()))
+                .and_then(|text| {
+                    std::fs::write(dir.join("scene.toml"), text).map_err(|e| e.to_string())
+                })
+                .and_then(|()| {
+                    output::write_time_series(&dir.join("time_series.csv"), sim.records())
+                        .map_err(|e| e.to_string())
+                })
+                .and_then(|()| {
+                    output::write_snapshot(&dir.join("dome.png"), &sim).map_err(|e| e.to_string())
+                });
+            if let Err(e) = written {
+                failure.get_or_insert(format!("writing {}: {e}", dir.display()));
+            }
+        }
+    }
+    Member {
+        seed,
+        wall_seconds: started.elapsed().as_secs_f64(),
+        failure,
+        records,
+    }
+}
+
+/// Run the seeds, then write `ensemble.csv`, `ensemble.md` and the charts.
+pub fn run(args: &Args) -> Result<()> {
+    let (scene, dir_name) = crate::run::load_scene(&args.scene, &args.settings)?;
+    let seeds: Vec<u64> = if args.seeds.is_empty() {
+        (0..3)
+            .map(|k| scene.particles.seed.wrapping_add(k))
+            .collect()
+    } else {
+        args.seeds.clone()
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out/ensemble").join(&dir_name));
+    std::fs::create_dir_all(&out)?;
+    let reference = match &args.reference {
+        Some(dir) => {
+            let name = dir
+                .file_name()
+                .and_then(|n| n.to_str())
+                .context("--reference: a run's directory")?;
+            let parent = dir.parent().unwrap_or(Path::new("."));
+            Some((
+                name.to_string(),
+                figures::load(parent, name)?.with_context(|| {
+                    format!(
+                        "--reference {}: no scene.toml and time_series.csv",
+                        dir.display()
+                    )
+                })?,
+            ))
+        }
+        None => None,
+    };
+    println!(
+        "{}: {} seeds to {:.2} days, {} at once",
+        scene.name,
+        seeds.len(),
+        scene.run.duration / DAY,
+        args.jobs
+    );
+    let started = Instant::now();
+    let members = crate::jobs::on_single_threads(args.jobs, seeds.len(), |k| {
+        let m = member(&scene, seeds[k], &out.join(format!("seed_{}", seeds[k])));
+        println!(
+            "  seed {:>4}: {:>8.1} s wall{}",
+            m.seed,
+            m.wall_seconds,
+            m.failure
+                .as_deref()
+                .map_or(String::new(), |f| format!(", stopped: {f}"))
+        );
+        m
+    })?;
+    let wall = started.elapsed().as_secs_f64();
+    let finished: Vec<&Member> = members.iter().filter(|m| m.failure.is_none()).collect();
+    anyhow::ensure!(
+        !finished.is_empty(),
+        "no seed finished: {:?}",
+        members.iter().map(|m| &m.failure).collect::<Vec<_>>()
+    );
+    // The output times of the shortest finished run, which all reached.
+    let times: Vec<f64> = finished
+        .iter()
+        .min_by_key(|m| m.records.len())
+        .map(|m| m.records.iter().map(|r| r.time).collect())
+        .unwrap_or_default();
+    let rows: Vec<Row> = times.iter().filter_map(|&t| row_at(&finished, t)).collect();
+    let mut csv = csv::Writer::from_path(out.join("ensemble.csv"))?;
+    for r in &rows {
+        csv.serialize(r)?;
+    }
+    csv.flush()?;
+    let duration = scene.run.duration;
+    let at = if args.at.is_empty() {
+        vec![0.25 * duration, 0.5 * duration, duration]
+    } else {
+        args.at.clone()
+    };
+    let summary = summary(
+        &scene,
+        &members,
+        wall,
+        args.jobs,
+        &at,
+        &finished,
+        reference.as_ref(),
+    );
+    print!("{summary}");
+    std::fs::write(out.join("ensemble.md"), &summary)?;
+    charts(&out, &scene, &finished, &rows, reference.as_ref())?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+/// The summary table: at each of `at`, the seed mean ± standard deviation
+/// of H and R_2D, and against the reference the mean's difference in per
+/// cent and in standard errors of the mean.
+fn summary(
+    scene: &Scene,
+    members: &[Member],
+    wall: f64,
+    jobs: usize,
+    at: &[f64],
+    finished: &[&Member],
+    reference: Option<&(String, figures::Run)>,
+) -> String {
+    let mut s = String::new();
+    let walls: Vec<String> = members
+        .iter()
+        .map(|m| format!("{:.0}", m.wall_seconds))
+        .collect();
+    let _ = writeln!(
+        s,
+        "# Ensemble of {}: {} seeds ({} finished), R = {} m\n\nWall time {wall:.0} s with {jobs} at once (each seed on one thread: {} s).\n",
+        scene.name,
+        members.len(),
+        finished.len(),
+        scene.particles.radius,
+        walls.join(", ")
+    );
+    for m in members.iter().filter(|m| m.failure.is_some()) {
+        let _ = writeln!(
+            s,
+            "Seed {} stopped: {}\n",
+            m.seed,
+            m.failure.as_deref().unwrap_or("")
+        );
+    }
+    match reference {
+        Some((name, _)) => {
+            let _ = writeln!(
+                s,
+                "| t (d) | H (m), mean ± sd | {name} H (m) | difference (%, in s.e.) | R_2D (m), mean ± sd | {name} R_2D (m) | difference (%, in s.e.) |\n|---|---|---|---|---|---|---|"
+            );
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "| t (d) | H (m), mean ± sd | R_2D (m), mean ± sd | τ₀ₐ (MPa), mean ± sd |\n|---|---|---|---|"
+            );
+        }
+    }
+    for &t in at {
+        let Some(row) = row_at(finished, t) else {
+            let _ = writeln!(s, "| {:.3} | not reached |", t / DAY);
+            continue;
+        };
+        let se = |sd: f64| sd / (row.seeds as f64).sqrt();
+        match reference {
+            Some((_, run)) => {
+                let (Some(height), Some(radius)) = (
+                    value_at(&run.records, t, |r| r.height),
+                    value_at(&run.records, t, |r| r.radius_2d),
+                ) else {
+                    let _ = writeln!(s, "| {:.3} | the reference did not reach it |", t / DAY);
+                    continue;
+                };
+                let diff = |mean: f64, sd: f64, reference: f64| {
+                    format!(
+                        "{:+.1} % ({:+.1})",
+                        100.0 * (mean / reference - 1.0),
+                        (mean - reference) / se(sd)
+                    )
+                };
+                let _ = writeln!(
+                    s,
+                    "| {:.3} | {:.1} ± {:.1} | {:.1} | {} | {:.1} ± {:.1} | {:.1} | {} |",
+                    t / DAY,
+                    row.height_mean,
+                    row.height_sd,
+                    height,
+                    diff(row.height_mean, row.height_sd, height),
+                    row.radius_2d_mean,
+                    row.radius_2d_sd,
+                    radius,
+                    diff(row.radius_2d_mean, row.radius_2d_sd, radius),
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "| {:.3} | {:.1} ± {:.1} | {:.1} ± {:.1} | {:.3} ± {:.3} |",
+                    t / DAY,
+                    row.height_mean,
+                    row.height_sd,
+                    row.radius_2d_mean,
+                    row.radius_2d_sd,
+                    row.tau0a_mean / 1e6,
+                    row.tau0a_sd / 1e6
+                );
+            }
+        }
+    }
+    s
+}
+
+/// `ensemble_height` and `ensemble_radius` (SVG, PNG): each seed, the seed
+/// mean, and the reference run if one was given.
+fn charts(
+    out: &Path,
+    scene: &Scene,
+    finished: &[&Member],
+    rows: &[Row],
+    reference: Option<&(String, figures::Run)>,
+) -> Result<()> {
+    let days = |points: Vec<(f64, f64)>| -> Vec<(f64, f64)> {
+        points
+            .into_iter()
+            .filter(|p| p.0 > 0.0 && p.1.is_finite())
+            .map(|(t, y)| (t / DAY, y))
+            .collect()
+    };
+    for (stem, quantity, of_record, of_row) in [
+        (
+            "ensemble_height",
+            "H (m)",
+            (|r: &Record| r.height) as fn(&Record) -> f64,
+            (|r: &Row| r.height_mean) as fn(&Row) -> f64,
+        ),
+        (
+            "ensemble_radius",
+            "R_2D (m)",
+            |r: &Record| r.radius_2d,
+            |r: &Row| r.radius_2d_mean,
+        ),
+    ] {
+        let mut series: Vec<Series> = finished
+            .iter()
+            .enumerate()
+            .map(|(k, m)| Series {
+                label: format!("seed {}", m.seed),
+                points: days(m.records.iter().map(|r| (r.time, of_record(r))).collect()),
+                style: Style::Analytic(k),
+            })
+            .collect();
+        series.push(Series {
+            label: format!("mean of {} seeds", finished.len()),
+            points: days(rows.iter().map(|r| (r.time, of_row(r))).collect()),
+            style: Style::Mean,
+        });
+        if let Some((name, run)) = reference {
+            series.push(Series {
+                label: format!("{name} (R = {} m)", run.scene.particles.radius),
+                points: days(
+                    run.records
+                        .iter()
+                        .filter(|r| r.time <= scene.run.duration * (1.0 + 1e-3))
+                        .map(|r| (r.time, of_record(r)))
+                        .collect(),
+                ),
+                // A colour no seed has.
+                style: Style::Model(finished.len()),
+            });
+        }
+        figures::draw(
+            out,
+            stem,
+            &format!(
+                "{}: {} seeds, R = {} m",
+                scene.name,
+                finished.len(),
+                scene.particles.radius
+            ),
+            ("eruption time (days)", quantity),
+            &series,
+        )?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(time: f64, height: f64) -> Record {
+        Record {
+            time,
+            height,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn values_between_records_are_interpolated_and_none_outside_the_run() {
+        let records = [record(0.0, 0.0), record(10.0, 5.0), record(20.0, 9.0)];
+        assert_eq!(value_at(&records, 5.0, |r| r.height), Some(2.5));
+        assert_eq!(value_at(&records, 15.0, |r| r.height), Some(7.0));
+        assert_eq!(value_at(&records, 10.0, |r| r.height), Some(5.0));
+        // The last record may stop a step short of the nominal time.
+        assert_eq!(value_at(&records, 20.01, |r| r.height), Some(9.0));
+        assert_eq!(value_at(&records, 21.0, |r| r.height), None);
+        assert_eq!(value_at(&[], 1.0, |r| r.height), None);
+    }
+
+    #[test]
+    fn mean_and_sample_deviation() {
+        let (mean, sd) = mean_sd(&[2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0]);
+        assert_eq!(mean, 5.0);
+        assert!((sd - (32.0f64 / 7.0).sqrt()).abs() < 1e-12);
+        assert_eq!(mean_sd(&[3.0]), (3.0, 0.0));
+    }
+
+    /// Members run side by side give the numbers of the same seed run
+    /// alone, in seed order whatever order they finish in.
+    #[test]
+    fn members_match_lone_runs_of_their_seeds() {
+        let mut scene = Scene::builtin("quick").unwrap();
+        scene.run.duration = 240.0;
+        let dir = std::env::temp_dir().join(format!("dome-ensemble-{}", std::process::id()));
+        let seeds = [7u64, 8];
+        let members = crate::jobs::on_single_threads(2, seeds.len(), |k| {
+            member(&scene, seeds[k], &dir.join(format!("seed_{}", seeds[k])))
+        })
+        .unwrap();
+        for (m, &seed) in members.iter().zip(&seeds) {
+            assert_eq!(m.seed, seed);
+            assert!(m.failure.is_none(), "{:?}", m.failure);
+            let mut alone = scene.clone();
+            alone.particles.seed = seed;
+            let mut sim = Simulation::new(alone).unwrap();
+            sim.run_until(240.0, |_, _| true).unwrap();
+            // Debug text: τ₀ₐ is NaN before the dome has a radius.
+            assert_eq!(
+                format!("{:?}", m.records),
+                format!("{:?}", sim.records()),
+                "seed {seed}"
+            );
+            assert!(dir.join(format!("seed_{seed}/time_series.csv")).exists());
+        }
+        // Two draws, two domes.
+        assert_ne!(
+            format!("{:?}", members[0].records),
+            format!("{:?}", members[1].records)
+        );
+        let row = row_at(&members.iter().collect::<Vec<_>>(), 240.0).unwrap();
+        assert_eq!(row.seeds, 2);
+        let heights: Vec<f64> = members
+            .iter()
+            .map(|m| value_at(&m.records, 240.0, |r| r.height).unwrap())
+            .collect();
+        assert!((row.height_mean - 0.5 * (heights[0] + heights[1])).abs() < 1e-9);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
