@@ -11,6 +11,7 @@ mod figures;
 mod jobs;
 mod rheometer;
 mod run;
+mod scenes;
 mod tradeoff;
 mod validate;
 
@@ -32,6 +33,8 @@ enum Command {
     Blake(blake::Args),
     /// Run a dome scene (built-in name or TOML file) and write its outputs.
     Run(run::Args),
+    /// List the built-in scenes, with what each reproduces.
+    Scenes,
     /// Run a scene over several seeds side by side: mean and spread of H, R_2D, τ₀ₐ, against a reference.
     Ensemble(ensemble::Args),
     /// Draw the paper's Figs. 6, 7, 9, 10, 12, 14, 15 from run outputs, with Blake's curves.
@@ -53,6 +56,7 @@ fn main() -> Result<()> {
         Command::Figures(args) => figures::run(&args),
         Command::Rheometer(args) => rheometer::run(&args),
         Command::Run(args) => run::run(&args),
+        Command::Scenes => scenes::run(),
         Command::Validate(args) => validate::run(&args),
         Command::Tradeoff(args) => tradeoff::run(&args),
     }

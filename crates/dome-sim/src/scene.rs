@@ -463,7 +463,20 @@ impl Scene {
 
     /// The built-in scenes, by name.
     pub fn builtin(name: &str) -> Result<Self, SceneError> {
-        let text = match name {
+        Self::from_toml(Self::builtin_source(name)?)
+    }
+
+    /// A built-in scene's TOML text, with the comments that say what it
+    /// reproduces and why its settings are what they are.
+    ///
+    /// ```
+    /// use dome_sim::Scene;
+    /// let text = Scene::builtin_source("shv_0.6").unwrap();
+    /// assert!(text.starts_with("# Fig. 13-15, SHV October 1996"));
+    /// assert_eq!(Scene::from_toml(text).unwrap(), Scene::builtin("shv_0.6").unwrap());
+    /// ```
+    pub fn builtin_source(name: &str) -> Result<&'static str, SceneError> {
+        Ok(match name {
             "quick" => include_str!("../scenes/quick.toml"),
             "fig6_endogenous" => include_str!("../scenes/fig6_endogenous.toml"),
             "fig6_pelean" => include_str!("../scenes/fig6_pelean.toml"),
@@ -479,8 +492,7 @@ impl Scene {
             "shv_0.6_coarse" => include_str!("../scenes/shv_0.6_coarse.toml"),
             "shv_0.9_coarse" => include_str!("../scenes/shv_0.9_coarse.toml"),
             other => return Err(SceneError::UnknownScene(other.to_string())),
-        };
-        Self::from_toml(text)
+        })
     }
 
     /// Names of the built-in scenes: `quick` for tests and the README, one
