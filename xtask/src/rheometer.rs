@@ -214,13 +214,14 @@ fn parse_calibration(s: &str) -> Result<Calibration, String> {
 
 /// Print the points and the fit (on the measured shear rate); return the fit.
 fn report(label: &str, points: &[ShearPoint]) -> Option<BinghamFit> {
-    println!("{label}: imposed rate, measured rate (1/s), stress (Pa), eta_bond (Pa s), dt (s), steps, bonds start/end, yielded");
+    println!("{label}: imposed rate, measured rate (1/s), shear stress (Pa), normal stress (Pa), eta_bond (Pa s), dt (s), steps, bonds start/end, yielded");
     for p in points {
         println!(
-            "  {:.3e}  {:.3e}  {:.4e}  {:.3e}  {:.3e}  {}  {}/{}  {:.2}",
+            "  {:.3e}  {:.3e}  {:.4e}  {:.4e}  {:.3e}  {:.3e}  {}  {}/{}  {:.2}",
             p.imposed_rate,
             p.shear_rate,
             p.shear_stress,
+            p.normal_stress,
             p.plastic_viscosity,
             p.time_step,
             p.steps,

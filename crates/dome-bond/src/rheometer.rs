@@ -416,7 +416,7 @@ impl CellRun {
         for _ in 0..settle {
             self.engine.step_with(&mut self.bonds)?;
         }
-        let (mut stress_sum, mut rate_sum, mut n_sum) = (0.0, 0.0, 0usize);
+        let (mut stress_sum, mut normal_sum, mut rate_sum, mut n_sum) = (0.0, 0.0, 0.0, 0usize);
         let mut bond_history = Vec::new();
         let mut yielded_sum = 0.0;
         for s in 0..measure {
@@ -431,7 +431,7 @@ impl CellRun {
             let shift = 0.5 * rate * self.height * elapsed;
             // Wall particles over the middle half of the block.
             let window = 0.25 * self.length;
-            let (mut fx, mut count) = (0.0, 0usize);
+            let (mut fx, mut fy, mut count) = (0.0, 0.0, 0usize);
             for (i, w) in self.walls.iter().enumerate() {
                 let x = self.engine.particles().position(i).x;
                 let (inside, sign) = match w {
@@ -441,6 +441,8 @@ impl CellRun {
                 };
                 if inside {
                     fx += sign * force[i].x;
+                    // The block pushes the bottom wall down and the top up.
+                    fy -= sign * force[i].y;
                     count += 1;
                 }
             }
@@ -449,6 +451,7 @@ impl CellRun {
             }
             // Two walls: the mean of their stresses over the window length.
             stress_sum += 0.5 * fx / (2.0 * window * cell.thickness);
+            normal_sum += 0.5 * fy / (2.0 * window * cell.thickness);
             rate_sum += profile_slope(&self.engine, &self.walls, centre, window);
             yielded_sum += self.bonds.yielded_count() as f64 / self.bonds.len().max(1) as f64;
             n_sum += 1;
@@ -467,6 +470,7 @@ impl CellRun {
             imposed_rate: rate,
             shear_rate: rate_sum / n,
             shear_stress: stress_sum / n,
+            normal_stress: normal_sum / n,
             density,
             time_step: dt,
             steps: settle + measure,
@@ -539,6 +543,12 @@ pub struct ShearPoint {
     pub shear_rate: f64,
     /// Mean wall shear stress (Pa).
     pub shear_stress: f64,
+    /// Mean wall normal stress over the middle half, compressive positive
+    /// (Pa): what the fixed gap holds back as the sheared block dilates. A
+    /// Bingham fluid would build none; a granular one's shear stress
+    /// follows it.
+    #[serde(default)]
+    pub normal_stress: f64,
     /// Density used for the quasi-static run (kg/m³).
     pub density: f64,
     /// Time step (s).

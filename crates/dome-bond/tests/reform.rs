@@ -244,6 +244,24 @@ fn bonded_shear_is_bit_identical_on_1_and_2_threads() {
     assert_eq!(one, two);
 }
 
+/// At a fixed gap the sheared block dilates against the walls, and a
+/// longer block (whose free ends let less of it escape) holds back more:
+/// the cell measures a confinement of its own making, not a Bingham
+/// fluid's stress (docs/bonds.md).
+#[test]
+fn a_longer_fixed_gap_cell_builds_a_larger_normal_stress() {
+    let normal = |columns| {
+        let mut cell = small_cell();
+        cell.columns = columns;
+        cell.shear(1e-3).unwrap().normal_stress
+    };
+    let (short, long) = (normal(24), normal(72));
+    assert!(
+        long > 2.0 * short,
+        "24 columns {short} Pa, 72 columns {long} Pa"
+    );
+}
+
 /// The rate mode in the rheometer cell, bond values τ̄c = 0.4 MPa and
 /// η̄ = 10⁹ Pa s, over bond Bingham numbers 10 to 0.1: the bulk yields at a
 /// stress of the order of the bond strength and its stress grows with the
