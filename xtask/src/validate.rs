@@ -240,18 +240,29 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
                     "Eq. 20",
                 ),
             };
+            // A run past 23 days (shv_0.9 goes to 54) is held against the
+            // 23-day references at 23 days.
+            let is_shv = experiment_of(name).starts_with("shv_");
+            let compared = match at(&run.records, 23.0 * DAY) {
+                Some(c) if is_shv && !shv_short && r.time > 23.5 * DAY => c,
+                _ => r,
+            };
             let _ = writeln!(
                 glance,
-                "| {name} | {:.2} | {:.1} | {} | {} | {:.2} | {} / {} |",
+                "| {name} | {:.2} | {} | {} | {} | {:.2} | {} / {} |",
                 r.time / DAY,
-                r.height,
+                if std::ptr::eq(compared, r) {
+                    format!("{:.1}", r.height)
+                } else {
+                    format!("{:.1} ({:.1} at 23 d)", r.height, compared.height)
+                },
                 if reference.is_finite() {
                     format!("{reference:.1} ({what})")
                 } else {
                     what.to_string()
                 },
                 if reference.is_finite() {
-                    percent(r.height, reference)
+                    percent(compared.height, reference)
                 } else {
                     String::new()
                 },
