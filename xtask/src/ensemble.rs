@@ -333,11 +333,12 @@ fn summary(
                     continue;
                 };
                 let diff = |mean: f64, sd: f64, reference: f64| {
-                    format!(
-                        "{:+.1} % ({:+.1})",
-                        100.0 * (mean / reference - 1.0),
-                        (mean - reference) / se(sd)
-                    )
+                    let percent = 100.0 * (mean / reference - 1.0);
+                    // One seed has no standard error.
+                    if row.seeds < 2 {
+                        return format!("{percent:+.1} %");
+                    }
+                    format!("{percent:+.1} % ({:+.1})", (mean - reference) / se(sd))
                 };
                 let _ = writeln!(
                     s,
