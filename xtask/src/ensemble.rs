@@ -184,6 +184,13 @@ pub fn run(args: &Args) -> Result<()> {
     } else {
         args.seeds.clone()
     };
+    let mut distinct = seeds.clone();
+    distinct.sort_unstable();
+    distinct.dedup();
+    anyhow::ensure!(
+        distinct.len() == seeds.len(),
+        "--seeds {seeds:?}: a seed given twice would run twice into one directory"
+    );
     let out = args
         .out
         .clone()
