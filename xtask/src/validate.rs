@@ -242,19 +242,19 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
             };
             // A run past 23 days (shv_0.9 goes to 54) is held against the
             // 23-day references at 23 days.
-            let is_shv = experiment_of(name).starts_with("shv_");
+            let past_23 = experiment_of(name).starts_with("shv_") && r.time > 23.5 * DAY;
             let compared = match at(&run.records, 23.0 * DAY) {
-                Some(c) if is_shv && !shv_short && r.time > 23.5 * DAY => c,
+                Some(c) if past_23 => c,
                 _ => r,
             };
             let _ = writeln!(
                 glance,
                 "| {name} | {:.2} | {} | {} | {} | {:.2} | {} / {} |",
                 r.time / DAY,
-                if std::ptr::eq(compared, r) {
-                    format!("{:.1}", r.height)
-                } else {
+                if past_23 {
                     format!("{:.1} ({:.1} at 23 d)", r.height, compared.height)
+                } else {
+                    format!("{:.1}", r.height)
                 },
                 if reference.is_finite() {
                     format!("{reference:.1} ({what})")

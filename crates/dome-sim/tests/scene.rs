@@ -162,6 +162,20 @@ fn every_built_in_scene_parses_builds_and_steps() {
     }
 }
 
+/// The coarse SHV scenes are their paper-resolution scenes with larger
+/// disks and nothing else: a change to `shv_0.6` must reach its copy.
+#[test]
+fn the_coarse_shv_scenes_differ_from_theirs_in_the_disk_radius_only() {
+    for name in ["shv_0.6", "shv_0.9"] {
+        let coarse = Scene::builtin(&format!("{name}_coarse")).unwrap();
+        assert_eq!(coarse.particles.radius, 4.5);
+        let mut fine = Scene::builtin(name).unwrap();
+        fine.name = coarse.name.clone();
+        fine.particles.radius = coarse.particles.radius;
+        assert_eq!(fine, coarse, "{name}");
+    }
+}
+
 #[test]
 fn one_setting_changes_by_its_path_and_bad_ones_leave_the_scene_as_it_was() {
     let original = Scene::builtin("shv_0.6").unwrap();
