@@ -1,7 +1,7 @@
 //! The bonds of a run: a [`ForceHook`] for the dome-contact engine.
 
 use dome_contact::glam::DVec2;
-use dome_contact::{Body, Engine, EngineView, ForceHook};
+use dome_contact::{separation, Body, Engine, EngineView, ForceHook};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -265,11 +265,17 @@ impl BondSet {
             .collect();
         let bodies = engine.particles().bodies();
         self.sync_particles(bodies.len());
-        Ok(self.form(bodies, &keys, max_gap_ratio))
+        Ok(self.form(bodies, engine.config().period_x, &keys, max_gap_ratio))
     }
 
     /// New bonds for the sorted candidate `keys` not bonded yet.
-    fn form(&mut self, bodies: &[Body], keys: &[u64], max_gap_ratio: f64) -> usize {
+    fn form(
+        &mut self,
+        bodies: &[Body],
+        period_x: Option<f64>,
+        keys: &[u64],
+        max_gap_ratio: f64,
+    ) -> usize {
         let mut new = Vec::new();
         let mut b = 0;
         for &key in keys {
@@ -286,7 +292,7 @@ impl BondSet {
             if p.material != self.material || q.material != self.material {
                 continue;
             }
-            let gap = (q.position - p.position).length() - p.radius - q.radius;
+            let gap = separation(period_x, p.position, q.position).length() - p.radius - q.radius;
             if gap > max_gap_ratio * p.radius.min(q.radius) {
                 continue;
             }
@@ -317,6 +323,7 @@ impl BondSet {
     fn viscous_pass(
         &mut self,
         bodies: &[Body],
+        period_x: Option<f64>,
         keys: &[u64],
         force: &mut [DVec2],
         torque: &mut [f64],
@@ -328,7 +335,7 @@ impl BondSet {
             if p.material != material || q.material != material {
                 return None;
             }
-            let d = q.position - p.position;
+            let d = separation(period_x, p.position, q.position);
             let l = d.length();
             let overlap = p.radius + q.radius - l;
             if l == 0.0 || -overlap > law.reach_ratio * p.radius.min(q.radius) {
@@ -462,10 +469,15 @@ impl ForceHook for BondSet {
         }
         let core_pairs = std::mem::take(&mut self.core_pairs);
         if self.reforming.interval > 0 && self.steps % self.reforming.interval == 0 {
-            self.form(bodies, &core_pairs, self.reforming.max_gap_ratio);
+            self.form(
+                bodies,
+                view.period_x,
+                &core_pairs,
+                self.reforming.max_gap_ratio,
+            );
         }
         self.steps += 1;
-        let dt = view.time_step;
+        let (dt, period_x) = (view.time_step, view.period_x);
         let law = self.law;
         let (thickness, material) = (self.thickness, self.material);
         // Every slot is written by its bond's update: no clearing.
@@ -479,7 +491,8 @@ impl ForceHook for BondSet {
                 a.outcome = Outcome::Dissolved;
                 return;
             }
-            update_bond(b, a, p, q, &law, thickness, dt);
+            let d = separation(period_x, p.position, q.position);
+            update_bond(b, a, p, q, d, &law, thickness, dt);
         };
         if self.bonds.len() <= 2 * BOND_CHUNK {
             self.bonds
@@ -510,7 +523,7 @@ impl ForceHook for BondSet {
         }
         self.yielded = yielded;
         if law.dashpot(1.0) > 0.0 {
-            self.viscous_pass(bodies, &core_pairs, force, torque);
+            self.viscous_pass(bodies, period_x, &core_pairs, force, torque);
         }
         self.core_pairs = core_pairs;
         if lost {
@@ -557,7 +570,7 @@ impl ForceHook for BondSet {
             if p.material != self.material || q.material != self.material {
                 continue;
             }
-            let gap = (q.position - p.position).length() - p.radius - q.radius;
+            let gap = view.separation(i, j).length() - p.radius - q.radius;
             if gap > reach * p.radius.min(q.radius) {
                 continue;
             }
@@ -592,20 +605,22 @@ impl ForceHook for BondSet {
     }
 }
 
-/// One step of one bond (the law of [`BondLaw`]): updates its forces and
-/// writes what it applies and whether it survives.
+/// One step of one bond (the law of [`BondLaw`]) between `p` and `q`, `d`
+/// from `p`'s centre to `q`'s: updates its forces and writes what it
+/// applies and whether it survives.
 #[inline]
+#[allow(clippy::too_many_arguments)]
 fn update_bond(
     b: &mut Bond,
     a: &mut Applied,
     p: &Body,
     q: &Body,
+    d: DVec2,
     law: &BondLaw,
     thickness: f64,
     dt: f64,
 ) {
     a.outcome = Outcome::Intact;
-    let d = q.position - p.position;
     let l = d.length();
     if l == 0.0 {
         a.outcome = Outcome::Tension;

@@ -12,6 +12,7 @@ use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhLeafUpdateStatus, BvhW
 use rayon::prelude::*;
 
 use crate::particles::Body;
+use crate::space::separation;
 use crate::wall::Segment;
 
 /// Candidate pairs and wall contacts, sorted, with CSR indices for the
@@ -89,8 +90,39 @@ impl Clone for BroadPhase {
 }
 
 fn disk_aabb(b: &Body, grow: f64) -> Aabb {
-    let h = DVec2::splat(b.radius + grow);
-    Aabb::new(b.position - h, b.position + h)
+    centred_aabb(b.position, b.radius + grow)
+}
+
+fn centred_aabb(centre: DVec2, half: f64) -> Aabb {
+    let h = DVec2::splat(half);
+    Aabb::new(centre - h, centre + h)
+}
+
+/// The leaves of a cell periodic in x: each disk at its position wrapped
+/// into `[0, period)`, and a ghost one period on for each disk within a
+/// pair's reach of `x = 0`, so that a tree over the leaves sees the pairs
+/// across the boundary. Returns the leaves and, per ghost, its disk.
+fn periodic_leaves(bodies: &[Body], half: f64, period: f64) -> (Vec<Aabb>, Vec<u32>) {
+    let largest = bodies.iter().map(|b| b.radius).fold(0.0, f64::max);
+    // Two leaves overlap only if their centres are within this in x.
+    let reach = 2.0 * (largest + half);
+    let wrapped: Vec<DVec2> = bodies
+        .iter()
+        .map(|b| DVec2::new(b.position.x.rem_euclid(period), b.position.y))
+        .collect();
+    let mut leaves: Vec<Aabb> = bodies
+        .iter()
+        .zip(&wrapped)
+        .map(|(b, c)| centred_aabb(*c, b.radius + half))
+        .collect();
+    let mut ghost_of = Vec::new();
+    for (i, (b, c)) in bodies.iter().zip(&wrapped).enumerate() {
+        if c.x < reach {
+            leaves.push(centred_aabb(DVec2::new(c.x + period, c.y), b.radius + half));
+            ghost_of.push(i as u32);
+        }
+    }
+    (leaves, ghost_of)
 }
 
 impl BroadPhase {
@@ -113,11 +145,21 @@ impl BroadPhase {
         segments: &[Segment],
         skin: f64,
         range: f64,
+        period_x: Option<f64>,
         list: &mut NeighbourList,
     ) {
         let half = 0.5 * (skin + range);
         let n = bodies.len();
-        if self.stale_tree || n < self.leaves {
+        // Which disk each leaf is: itself, or (periodic) a ghost's disk.
+        let mut ghost_of = Vec::new();
+        if let Some(period) = period_x {
+            // Ghosts come and go: a fresh tree each time (periodic cells
+            // are small, and their lists are rebuilt seldom).
+            let leaves;
+            (leaves, ghost_of) = periodic_leaves(bodies, half, period);
+            self.particles = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
+            self.stale_tree = true;
+        } else if self.stale_tree || n < self.leaves {
             let leaves: Vec<Aabb> = bodies.par_iter().map(|b| disk_aabb(b, half)).collect();
             self.particles = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
             self.stale_tree = false;
@@ -140,12 +182,18 @@ impl BroadPhase {
         // traversal was split between threads).
         let overlaps = self.particles.traverse_bvtt_single_tree_parallel::<false>();
         list.keys.clear();
+        let disk = |leaf: u32| match (leaf as usize).checked_sub(n) {
+            Some(g) => ghost_of[g] as usize,
+            None => leaf as usize,
+        };
         list.keys
             .par_extend(overlaps.par_iter().filter_map(|&(a, b)| {
-                let (a, b) = (a.min(b) as usize, a.max(b) as usize);
+                let (a, b) = (disk(a), disk(b));
+                let (a, b) = (a.min(b), a.max(b));
                 let (p, q) = (&bodies[a], &bodies[b]);
                 let reach = p.radius + q.radius + skin + range;
-                ((q.position - p.position).length_squared() < reach * reach).then(|| pack(a, b))
+                let d = separation(period_x, p.position, q.position);
+                (a != b && d.length_squared() < reach * reach).then(|| pack(a, b))
             }));
         list.keys.par_sort_unstable();
         list.keys.dedup();

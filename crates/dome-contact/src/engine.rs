@@ -28,6 +28,7 @@ use crate::broad::{pack, unpack, BroadPhase, NeighbourList};
 use crate::error::{finite, non_negative, positive, BlowUp, BlowUpQuantity, ContactError};
 use crate::law::{ContactModel, LawCoefficients};
 use crate::particles::{Body, ParticleSpec, Particles};
+use crate::space::{nearest_image, separation};
 use crate::wall::{Segment, Wall};
 
 /// Particles per chunk of the kinetic-energy sum: fixed, so that the sum is
@@ -113,6 +114,17 @@ pub struct EngineConfig {
     pub max_step_fraction: f64,
     /// Blow-up detection bounds.
     pub blow_up: BlowUpLimits,
+    /// Periodic in x with this period `L` (m): a disk near one side
+    /// interacts with the disks near the other through their nearest image
+    /// (`Δx − L·round(Δx/L)`), as in a cell repeated along x without end.
+    /// Positions are not wrapped, so trajectories stay continuous (a disk
+    /// that crossed the cell twice is `2L` further along). A periodic engine
+    /// takes no walls (they would need images of their own): bound it with
+    /// fixed particles. `L` must exceed `2 (2 R_max + skin +
+    /// interaction_range)` so that a pair has one image in reach. Default
+    /// `None`: not periodic.
+    #[serde(default)]
+    pub period_x: Option<f64>,
 }
 
 impl Default for EngineConfig {
@@ -129,6 +141,7 @@ impl Default for EngineConfig {
             time_step: TimeStep::Fraction(0.2),
             max_step_fraction: 1.0,
             blow_up: BlowUpLimits::default(),
+            period_x: None,
         }
     }
 }
@@ -172,6 +185,16 @@ impl EngineConfig {
                 value: 0.0,
                 allowed: ">= 1",
             });
+        }
+        if let Some(period) = self.period_x {
+            let reach = 2.0 * (self.skin + self.interaction_range);
+            if !(period.is_finite() && period > reach) {
+                return Err(ContactError::InvalidValue {
+                    field: "config.period_x",
+                    value: period,
+                    allowed: "finite and > 2 (2 R_max + skin + interaction_range) m",
+                });
+            }
         }
         Ok(())
     }
@@ -306,6 +329,21 @@ pub struct EngineView<'a> {
     pub time: f64,
     /// Time step (s).
     pub time_step: f64,
+    /// The engine's x period (m), if periodic ([`EngineConfig::period_x`]).
+    pub period_x: Option<f64>,
+}
+
+impl EngineView<'_> {
+    /// The vector from particle `i`'s centre to particle `j`'s (m), by the
+    /// nearest periodic image: what every pair law must use.
+    #[inline]
+    pub fn separation(&self, i: usize, j: usize) -> DVec2 {
+        separation(
+            self.period_x,
+            self.bodies[i].position,
+            self.bodies[j].position,
+        )
+    }
 }
 
 /// The soft-particle engine: particles, walls, contact model, neighbour list.
@@ -551,6 +589,7 @@ impl Engine {
     /// Pairs and particle–wall contacts that touch (or are bonded) now.
     pub fn touching_contacts(&self) -> usize {
         let b = &self.particles.body;
+        let period = self.config.period_x;
         let pairs = self
             .list
             .keys
@@ -559,7 +598,9 @@ impl Engine {
             .filter(|(&k, h)| {
                 let (i, j) = unpack(k);
                 let reach = b[i].radius + b[j].radius;
-                h.bonded || (b[j].position - b[i].position).length_squared() < reach * reach
+                h.bonded
+                    || separation(period, b[i].position, b[j].position).length_squared()
+                        < reach * reach
             })
             .count();
         let walls = self
@@ -594,6 +635,16 @@ impl Engine {
         spec.validate()?;
         self.model
             .check_material("particle.material", spec.material as usize)?;
+        if let Some(period) = self.config.period_x {
+            let reach = 2.0 * spec.radius + self.config.skin + self.config.interaction_range;
+            if period <= 2.0 * reach {
+                return Err(ContactError::InvalidValue {
+                    field: "config.period_x",
+                    value: period,
+                    allowed: "> 2 (2 R + skin + interaction_range) for every disk R",
+                });
+            }
+        }
         let i = self.particles.push(&spec, self.config.thickness);
         if let Some(dt) = self.dt {
             let critical = self.lone_critical_step(i, 0.0, 0.0);
@@ -618,6 +669,13 @@ impl Engine {
     /// Add a rigid wall; returns its index.
     pub fn add_wall(&mut self, wall: Wall) -> Result<usize, ContactError> {
         let w = self.walls.len();
+        if self.config.period_x.is_some() {
+            return Err(ContactError::InvalidWall {
+                wall: w,
+                reason: "a periodic engine takes no walls (they have no periodic images): \
+                         bound it with fixed particles",
+            });
+        }
         if wall.vertices.len() < 2 {
             return Err(ContactError::InvalidWall {
                 wall: w,
@@ -831,7 +889,9 @@ impl Engine {
             let (i, j) = unpack(key);
             let (p, q) = (&bodies[i], &bodies[j]);
             let law = &self.laws[p.material as usize * nm + q.material as usize];
-            let d = (q.position - p.position).length() - p.radius - q.radius;
+            let d = separation(self.config.period_x, p.position, q.position).length()
+                - p.radius
+                - q.radius;
             if law.bondable && d <= gap && !self.history[k].bonded {
                 self.history[k].bonded = true;
                 made += 1;
@@ -881,7 +941,9 @@ impl Engine {
             let (i, j) = unpack(key);
             let (p, q) = (&bodies[i], &bodies[j]);
             let reach = p.radius + q.radius;
-            if (q.position - p.position).length_squared() >= reach * reach {
+            if separation(self.config.period_x, p.position, q.position).length_squared()
+                >= reach * reach
+            {
                 continue;
             }
             let law = self.model.law(p.material as usize, q.material as usize);
@@ -919,6 +981,7 @@ impl Engine {
                 pair_list_version: self.pair_list_version,
                 time: self.time,
                 time_step: self.dt.unwrap_or(0.0),
+                period_x: self.config.period_x,
             };
             hook.add_stiffness(&view, &mut hook_omega2, &mut hook_rate);
         }
@@ -1029,6 +1092,7 @@ impl Engine {
             &self.segments,
             self.config.skin,
             self.config.interaction_range,
+            self.config.period_x,
             &mut self.list,
         );
         let kept_pairs = keep_bonded(&mut self.list.keys, &old_keys, &old_hist);
@@ -1092,6 +1156,7 @@ impl Engine {
                 pair_list_version: self.pair_list_version,
                 time: self.time,
                 time_step: dt,
+                period_x: self.config.period_x,
             };
             hook.add_forces(&view, &mut self.extra_force, &mut self.extra_torque);
         } else {
@@ -1283,8 +1348,8 @@ impl Engine {
         for &key in &self.list.keys {
             let (i, j) = unpack(key);
             let (p, q) = (&bodies[i], &bodies[j]);
-            let ratio =
-                (p.radius + q.radius - (q.position - p.position).length()) / p.radius.min(q.radius);
+            let r = separation(self.config.period_x, p.position, q.position).length();
+            let ratio = (p.radius + q.radius - r) / p.radius.min(q.radius);
             if ratio.is_nan() || ratio > worst.0 {
                 worst = (ratio, i);
             }
@@ -1333,6 +1398,7 @@ impl Engine {
             .collect();
         let keys = &self.list.keys[..];
         let sleepers = self.particles.sleeping() > 0;
+        let period = self.config.period_x;
         let parts: Vec<_> = split_at_bounds(&mut self.history, &pair_bounds)
             .into_iter()
             .zip(split_at_bounds(&mut self.pair_force, &pair_bounds))
@@ -1346,15 +1412,20 @@ impl Engine {
             |(keys, hist, out)| {
                 // One material: the law is a constant of the loop. Without
                 // sleepers the loop does not test for them.
+                // Not periodic: the separation is the plain difference.
                 let one = |_: u16, _: u16| &laws[0];
                 let many = |a: u16, b: u16| &laws[a as usize * nm + b as usize];
-                match (nm == 1, sleepers) {
-                    (true, false) => pair_loop::<false>(bodies, keys, hist, out, dt, arm_cut, one),
-                    (true, true) => pair_loop::<true>(bodies, keys, hist, out, dt, arm_cut, one),
-                    (false, false) => {
-                        pair_loop::<false>(bodies, keys, hist, out, dt, arm_cut, many)
+                let plain = |d: DVec2| d;
+                let at = (bodies, keys, hist, out, dt, arm_cut);
+                match (nm == 1, period) {
+                    (true, None) => pair_loop_for(sleepers, at, plain, one),
+                    (false, None) => pair_loop_for(sleepers, at, plain, many),
+                    (true, Some(l)) => {
+                        pair_loop_for(sleepers, at, move |d| nearest_image(d, l), one)
                     }
-                    (false, true) => pair_loop::<true>(bodies, keys, hist, out, dt, arm_cut, many),
+                    (false, Some(l)) => {
+                        pair_loop_for(sleepers, at, move |d| nearest_image(d, l), many)
+                    }
                 }
             },
         );
@@ -1587,7 +1658,9 @@ impl Engine {
         let mut total = weight.clone();
         for (i, j) in self.neighbour_pairs() {
             let (a, b) = (&bodies[i], &bodies[j]);
-            if (b.position - a.position).length() <= a.radius + b.radius {
+            if separation(self.config.period_x, a.position, b.position).length()
+                <= a.radius + b.radius
+            {
                 sum[i] += weight[j] * values[j];
                 total[i] += weight[j];
                 sum[j] += weight[i] * values[i];
@@ -1636,7 +1709,7 @@ impl Engine {
             if f == DVec2::ZERO {
                 continue;
             }
-            let n = (at[j] - at[i]).normalize_or_zero();
+            let n = separation(self.config.period_x, at[i], at[j]).normalize_or_zero();
             add(&mut s[i], radius(i) * n, f);
             add(&mut s[j], -radius(j) * n, -f);
         }
@@ -1676,6 +1749,7 @@ const PAIR_BLOCK: usize = 256;
 /// clears the ones that just parted, then the contact law runs on the marked
 /// pairs only.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn pair_loop<'a, const SLEEPERS: bool>(
     bodies: &[Body],
     keys: &[u64],
@@ -1684,6 +1758,7 @@ fn pair_loop<'a, const SLEEPERS: bool>(
     dt: f64,
     arm_cut: f64,
     law_of: impl Fn(u16, u16) -> &'a LawCoefficients,
+    image: impl Fn(DVec2) -> DVec2,
 ) -> (f64, usize) {
     // Largest overlap/radius, kept as a fraction and compared without dividing.
     let (mut worst, mut worst_r) = (0.0f64, 1.0f64);
@@ -1703,7 +1778,7 @@ fn pair_loop<'a, const SLEEPERS: bool>(
         {
             let (i, j) = unpack(key);
             let (p, q) = (&bodies[i], &bodies[j]);
-            let r2 = (q.position - p.position).length_squared();
+            let r2 = image(q.position - p.position).length_squared();
             let rsum = p.radius + q.radius;
             let acts = (r2 < rsum * rsum) | h.bonded;
             // Two sleepers keep the force last computed for them.
@@ -1726,7 +1801,7 @@ fn pair_loop<'a, const SLEEPERS: bool>(
             };
             let (i, j) = unpack(key);
             let (p, q) = (&bodies[i], &bodies[j]);
-            let d = q.position - p.position;
+            let d = image(q.position - p.position);
             h.loaded = true;
             let r = d.length();
             // One division for both components.
@@ -1755,6 +1830,31 @@ fn pair_loop<'a, const SLEEPERS: bool>(
         }
     }
     (worst / worst_r, broken)
+}
+
+/// The arguments of [`pair_loop`] but its law and image.
+type PairRun<'b> = (
+    &'b [Body],
+    &'b [u64],
+    &'b mut [ContactHistory],
+    &'b mut [PairForce],
+    f64,
+    f64,
+);
+
+/// [`pair_loop`] for the sleepers' variant in use.
+#[inline(always)]
+fn pair_loop_for<'a>(
+    sleepers: bool,
+    (bodies, keys, hist, out, dt, arm_cut): PairRun<'_>,
+    image: impl Fn(DVec2) -> DVec2,
+    law_of: impl Fn(u16, u16) -> &'a LawCoefficients,
+) -> (f64, usize) {
+    if sleepers {
+        pair_loop::<true>(bodies, keys, hist, out, dt, arm_cut, law_of, image)
+    } else {
+        pair_loop::<false>(bodies, keys, hist, out, dt, arm_cut, law_of, image)
+    }
 }
 
 /// The pair forces on one particle in pair order: those where it is second

@@ -51,6 +51,7 @@ mod engine;
 mod error;
 mod law;
 mod particles;
+mod space;
 mod wall;
 
 pub use engine::{
@@ -61,4 +62,5 @@ pub use error::{BlowUp, BlowUpQuantity, ContactError};
 pub use glam;
 pub use law::{ContactBondStrength, ContactLaw, ContactModel, Dashpot};
 pub use particles::{Body, Fixity, ParticleSpec, Particles};
+pub use space::separation;
 pub use wall::Wall;

@@ -1,6 +1,6 @@
 //! Property tests: Newton's third law and momentum conservation for random
 //! clusters; the neighbour list against brute-force pair search, with and
-//! without an interaction range.
+//! without an interaction range, and in a cell periodic in x.
 
 #![allow(clippy::unwrap_used)]
 
@@ -8,7 +8,8 @@ use std::collections::BTreeSet;
 
 use dome_contact::glam::DVec2;
 use dome_contact::{
-    ContactLaw, ContactModel, Dashpot, Engine, EngineConfig, ParticleSpec, TimeStep, Wall,
+    separation, ContactLaw, ContactModel, Dashpot, Engine, EngineConfig, ParticleSpec, Particles,
+    TimeStep, Wall,
 };
 use proptest::prelude::*;
 
@@ -47,7 +48,7 @@ fn cluster(draws: &[Draw], config: EngineConfig) -> Engine {
         let c = DVec2::new(x, y);
         if placed
             .iter()
-            .any(|&(q, s)| (q - c).length() < r + s - 0.1 * r.min(s))
+            .any(|&(q, s)| separation(config.period_x, q, c).length() < r + s - 0.1 * r.min(s))
         {
             continue;
         }
@@ -71,6 +72,57 @@ fn free_config() -> EngineConfig {
     }
 }
 
+/// Run `steps` steps, each checked for a zero net force (Newton's third
+/// law: every pair force has its opposite).
+fn steps_with_zero_net_force(e: &mut Engine, steps: usize) -> Result<(), TestCaseError> {
+    for _ in 0..steps {
+        e.step().unwrap();
+        let (force, _) = e.forces().unwrap();
+        let total: DVec2 = force.iter().copied().sum();
+        let magnitude: f64 = force.iter().map(|f| f.length()).sum();
+        prop_assert!(
+            total.length() <= 1e-12 * magnitude.max(1.0),
+            "net force {total} of {magnitude}"
+        );
+    }
+    Ok(())
+}
+
+/// `Σ m |v|` (kg m/s): the scale momentum errors are measured against.
+fn momentum_scale(p: &Particles) -> f64 {
+    (0..p.len())
+        .map(|i| p.mass()[i] * p.velocity(i).length())
+        .sum()
+}
+
+/// Pairs of particle indices, `i < j`.
+type PairSet = BTreeSet<(usize, usize)>;
+
+/// Pairs by brute force, at centre distance `distance`: those within the
+/// interaction range `range` (0: in contact), and those the list must hold
+/// after a build with `skin`.
+fn brute_force_pairs(
+    p: &Particles,
+    skin: f64,
+    range: f64,
+    distance: impl Fn(DVec2, DVec2) -> f64,
+) -> (PairSet, PairSet) {
+    let (mut touching, mut brute) = (BTreeSet::new(), BTreeSet::new());
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            let d = distance(p.position(i), p.position(j));
+            let reach = p.radius(i) + p.radius(j);
+            if d <= reach + range {
+                touching.insert((i, j));
+            }
+            if d < reach + skin + range {
+                brute.insert((i, j));
+            }
+        }
+    }
+    (touching, brute)
+}
+
 fn segment_distance(p: DVec2, a: DVec2, b: DVec2) -> f64 {
     let e = b - a;
     let s = ((p - a).dot(e) / e.length_squared()).clamp(0.0, 1.0);
@@ -85,10 +137,7 @@ proptest! {
         let mut e = cluster(&d, free_config());
         let p0 = e.particles().momentum();
         let l0 = e.particles().angular_momentum();
-        let scale_p: f64 = {
-            let p = e.particles();
-            (0..p.len()).map(|i| p.mass()[i] * p.velocity(i).length()).sum::<f64>()
-        };
+        let scale_p = momentum_scale(e.particles());
         let scale_l: f64 = {
             let p = e.particles();
             (0..p.len())
@@ -98,13 +147,7 @@ proptest! {
                 })
                 .sum::<f64>()
         };
-        for _ in 0..300 {
-            e.step().unwrap();
-            let (force, _) = e.forces().unwrap();
-            let total: DVec2 = force.iter().copied().sum();
-            let magnitude: f64 = force.iter().map(|f| f.length()).sum();
-            prop_assert!(total.length() <= 1e-12 * magnitude.max(1.0), "net force {total} of {magnitude}");
-        }
+        steps_with_zero_net_force(&mut e, 300)?;
         let p = e.particles();
         let dp = (p.momentum() - p0).length();
         let dl = (p.angular_momentum() - l0).abs();
@@ -133,17 +176,7 @@ proptest! {
             let n = p.len();
             let list: BTreeSet<(usize, usize)> = e.neighbour_pairs().collect();
             let walls: BTreeSet<(usize, usize)> = e.wall_candidates().collect();
-            let mut touching = BTreeSet::new();
-            let mut brute = BTreeSet::new();
-            for i in 0..n {
-                for j in i + 1..n {
-                    let d = (p.position(j) - p.position(i)).length();
-                    let reach = p.radius(i) + p.radius(j);
-                    // Within the interaction range (0: in contact).
-                    if d <= reach + range { touching.insert((i, j)); }
-                    if d < reach + skin + range { brute.insert((i, j)); }
-                }
-            }
+            let (touching, brute) = brute_force_pairs(p, skin, range, |a, b| (b - a).length());
             let mut wall_touching = BTreeSet::new();
             let mut wall_brute = BTreeSet::new();
             for i in 0..n {
@@ -163,5 +196,55 @@ proptest! {
             }
         }
         prop_assert!(rebuilds > 1 || d.len() < 3, "{} rebuilds", rebuilds);
+    }
+}
+
+/// The width of the drawn clusters, and the period of the periodic ones.
+const PERIOD: f64 = 40.0;
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    #[test]
+    fn periodic_neighbour_list_equals_brute_force_by_nearest_image(
+        d in draws(2..60, 30.0),
+        skin in 0.05..1.0f64,
+        range in prop_oneof![Just(0.0), 0.0..0.8f64],
+    ) {
+        let config = EngineConfig { skin, interaction_range: range, period_x: Some(PERIOD), ..free_config() };
+        let mut e = cluster(&d, config);
+        let mut rebuilds = 0;
+        for step in 0..400 {
+            if step > 0 {
+                e.step().unwrap();
+            }
+            let rebuilt = e.update_neighbours();
+            let list: BTreeSet<(usize, usize)> = e.neighbour_pairs().collect();
+            // Every image, not the nearest only: the list must hold a
+            // pair whichever image is in reach.
+            let nearest = |a: DVec2, b: DVec2| {
+                (-3..=3)
+                    .map(|k| (b + DVec2::new(k as f64 * PERIOD, 0.0) - a).length())
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let (touching, brute) = brute_force_pairs(e.particles(), skin, range, nearest);
+            prop_assert!(touching.is_subset(&list), "step {step}: missed {:?}", touching.difference(&list).collect::<Vec<_>>());
+            if rebuilt {
+                rebuilds += 1;
+                prop_assert_eq!(&list, &brute, "step {}: list differs from brute force", step);
+            }
+        }
+        prop_assert!(rebuilds > 1 || d.len() < 3, "{} rebuilds", rebuilds);
+    }
+
+    #[test]
+    fn periodic_forces_obey_newtons_third_law_and_conserve_momentum(d in draws(2..40, 5.0)) {
+        // Angular momentum is not conserved in a periodic cell; linear is.
+        let mut e = cluster(&d, EngineConfig { period_x: Some(PERIOD), ..free_config() });
+        let p0 = e.particles().momentum();
+        let scale_p = momentum_scale(e.particles());
+        steps_with_zero_net_force(&mut e, 300)?;
+        let dp = (e.particles().momentum() - p0).length();
+        prop_assert!(dp <= 1e-10 * scale_p.max(1.0), "momentum changed by {dp} (scale {scale_p})");
     }
 }

@@ -14,8 +14,9 @@ use crate::scene::{Mixing, RegionMaterial, Scene, StressReading};
 
 /// First bytes of a checkpoint.
 const CHECKPOINT_MAGIC: &[u8; 8] = b"DOMESIM\0";
-/// Checkpoint format; bumped when the state's layout changes.
-const CHECKPOINT_VERSION: u32 = 3;
+/// Checkpoint format; bumped when the state's layout changes (4: the
+/// engine settings gained `period_x`).
+const CHECKPOINT_VERSION: u32 = 4;
 
 /// Material indices in the engine.
 pub const CORE: u16 = 0;
