@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use dome_sim::bond::rheometer::{
-    fit_bingham, rates_for_bingham_numbers, BinghamFit, Calibration, ShearCell, ShearPoint,
+    fit_bingham, rates_for_bingham_numbers, BinghamFit, Calibration, Confinement, ShearCell,
+    ShearPoint,
 };
 use dome_sim::bond::{BondLaw, Reforming};
 use dome_sim::contact::TimeStep;
@@ -68,6 +69,10 @@ pub struct Args {
     /// viscous element acts within it.
     #[arg(long, default_value_t = 0.3)]
     reach: f64,
+    /// Tensile strength of the bonds over their shear strength (in the
+    /// Bingham modes a bond yields in tension at it).
+    #[arg(long, default_value_t = 1.0)]
+    tensile_ratio: f64,
     /// Largest gap over the radius at which bonds form and re-form.
     #[arg(long, default_value_t = 0.3)]
     form_gap: f64,
@@ -83,6 +88,13 @@ pub struct Args {
     /// The viscous stress the cell can carry is bounded by it.
     #[arg(long, default_value_t = 0.3e9)]
     modulus: f64,
+    /// Shear a cell periodic in x whose top wall is held at this normal
+    /// stress (Pa); without it, the walls are at a fixed gap and the ends
+    /// of the block are free. Several, comma-separated (rate mode only):
+    /// one sweep each, and the yield envelope `τ₀ = c + μ σ_n` fitted to
+    /// their τ₀.
+    #[arg(long, value_delimiter = ',')]
+    normal_stress: Vec<f64>,
     /// Directory for the chart and the table.
     #[arg(long, default_value = "out/rheometer")]
     out: PathBuf,
@@ -101,30 +113,61 @@ pub fn run(args: &Args) -> Result<()> {
     let rates = rates_for_bingham_numbers(args.tau0, args.eta, args.b_max, args.b_min, args.points);
     let mut series = Vec::new();
     let started = std::time::Instant::now();
+    if args.normal_stress.len() > 1 && args.mode != Mode::Rate {
+        anyhow::bail!("several normal stresses are swept in the rate mode only: add --mode rate");
+    }
     if matches!(args.mode, Mode::Rate | Mode::Both) {
         let mut law = args.calibration.rate_law(args.tau0, args.eta, 1.5);
         law.reach_ratio = args.reach;
+        law.tensile_strength = args.tensile_ratio * law.shear_strength;
         println!(
             "rate mode: bonds with tau_max {:.4e} Pa, eta {:.4e} Pa s (calibration {:?})",
             law.shear_strength,
             law.plastic_viscosity(1.0),
             args.calibration
         );
-        let cell = cell(args, law, None);
-        let points = sweep(&cell, &rates)?;
-        let fit = report("rate", &points);
-        series.push(Series {
-            label: "rate mode (b)".into(),
-            points,
-            fit,
-        });
+        let confinements: Vec<Option<f64>> = if args.normal_stress.is_empty() {
+            vec![None]
+        } else {
+            args.normal_stress.iter().copied().map(Some).collect()
+        };
+        let mut envelope = Vec::new();
+        for normal_stress in confinements {
+            let (label, name) = match normal_stress {
+                None => ("rate".to_string(), "rate mode (b)".to_string()),
+                Some(s) => (
+                    format!("rate, sigma_n {s:.3e} Pa"),
+                    format!("rate mode (b), σn = {:.3} MPa", s / 1e6),
+                ),
+            };
+            let cell = cell(args, law, None, normal_stress);
+            let points = sweep(&cell, &rates)?;
+            let fit = report(&label, &points);
+            if let (Some(s), Some(f)) = (normal_stress, fit) {
+                envelope.push((s, f.yield_stress));
+            }
+            series.push(Series {
+                label: name,
+                points,
+                fit,
+            });
+        }
+        if let Some((cohesion, friction)) = fit_line(&envelope) {
+            println!(
+                "envelope: cohesion {cohesion:.4e} Pa, friction {friction:.3} ({:.1} deg): tau0_fit = c + mu sigma_n over sigma_n = {:?} Pa",
+                friction.atan().to_degrees(),
+                args.normal_stress
+            );
+        }
     }
     if matches!(args.mode, Mode::Pfc | Mode::Both) {
         // Eq. 5 at the step each point runs with; then the same k̄s and
         // density at half that step.
         let mut law = BondLaw::paper(args.tau0, args.eta, 1.0, 4.0 * 1.5)?;
         law.reach_ratio = args.reach;
-        let cell_a = cell(args, law, Some(args.eta));
+        law.tensile_strength = args.tensile_ratio * law.shear_strength;
+        let normal_stress = args.normal_stress.first().copied();
+        let cell_a = cell(args, law, Some(args.eta), normal_stress);
         let points = sweep(&cell_a, &rates)?;
         let fit = report("pfc", &points);
         let halved: Vec<ShearPoint> = points
@@ -133,7 +176,7 @@ pub fn run(args: &Args) -> Result<()> {
                 let mut law = law;
                 law.shear_stiffness = p.shear_stiffness;
                 law.normal_stiffness = p.shear_stiffness;
-                let mut c = cell(args, law, None);
+                let mut c = cell(args, law, None, normal_stress);
                 c.density = Some(p.density);
                 c.time_step = TimeStep::Fixed(0.5 * p.time_step);
                 c.shear(p.imposed_rate)
@@ -176,7 +219,12 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
-fn cell(args: &Args, bond: BondLaw, paper_viscosity: Option<f64>) -> ShearCell {
+fn cell(
+    args: &Args,
+    bond: BondLaw,
+    paper_viscosity: Option<f64>,
+    normal_stress: Option<f64>,
+) -> ShearCell {
     let mut cell = ShearCell::paper_core(bond);
     cell.rows = args.rows;
     cell.columns = args.columns;
@@ -192,7 +240,27 @@ fn cell(args: &Args, bond: BondLaw, paper_viscosity: Option<f64>) -> ShearCell {
         interval: 10,
         max_gap_ratio: args.form_gap,
     };
+    if let Some(normal_stress) = normal_stress {
+        cell.confinement = Confinement::Periodic { normal_stress };
+    }
     cell
+}
+
+/// The least-squares line `y = a + b x` through `(x, y)` points: `(a, b)`,
+/// `None` for fewer than two distinct `x`.
+fn fit_line(points: &[(f64, f64)]) -> Option<(f64, f64)> {
+    let n = points.len() as f64;
+    let (sx, sy) = points
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+    let (mx, my) = (sx / n, sy / n);
+    let sxx: f64 = points.iter().map(|(x, _)| (x - mx).powi(2)).sum();
+    let sxy: f64 = points.iter().map(|(x, y)| (x - mx) * (y - my)).sum();
+    if points.len() < 2 || sxx <= 0.0 {
+        return None;
+    }
+    let slope = sxy / sxx;
+    Some((my - slope * mx, slope))
 }
 
 fn sweep(cell: &ShearCell, rates: &[f64]) -> Result<Vec<ShearPoint>> {
@@ -299,7 +367,7 @@ fn draw(path: &std::path::Path, args: &Args, series: &[Series]) -> Result<()> {
         .draw_series(LineSeries::new(line, BLACK.stroke_width(2)))?
         .label("Eq. 14, τ = τ₀ + η γ̇ (prescribed)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-    let colours = [RED, BLUE, GREEN, MAGENTA];
+    let colours = [RED, BLUE, GREEN, MAGENTA, CYAN, RGBColor(230, 140, 0)];
     for (s, colour) in series.iter().zip(colours) {
         let pts: Vec<(f64, f64)> = s
             .points
@@ -337,4 +405,24 @@ fn draw(path: &std::path::Path, args: &Args, series: &[Series]) -> Result<()> {
         .draw()?;
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fit_line;
+
+    #[test]
+    fn the_envelope_line_goes_through_its_points() {
+        let (a, b) = fit_line(&[(1e5, 7e4), (4e5, 1.6e5), (1.2e6, 4e5)]).unwrap();
+        // Not collinear: the least-squares line, checked by its normal equations.
+        let residual = |x: f64, y: f64| y - a - b * x;
+        let pts = [(1e5, 7e4), (4e5, 1.6e5), (1.2e6, 4e5)];
+        let r: f64 = pts.iter().map(|&(x, y)| residual(x, y)).sum();
+        let rx: f64 = pts.iter().map(|&(x, y)| x * residual(x, y)).sum();
+        assert!(r.abs() < 1e-6 && rx.abs() < 1e-0, "{r} {rx}");
+        let (a, b) = fit_line(&[(0.0, 2.0), (2.0, 6.0)]).unwrap();
+        assert!((a - 2.0).abs() < 1e-12 && (b - 2.0).abs() < 1e-12);
+        assert!(fit_line(&[(1.0, 2.0)]).is_none());
+        assert!(fit_line(&[(1.0, 2.0), (1.0, 3.0)]).is_none());
+    }
 }

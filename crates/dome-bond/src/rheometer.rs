@@ -3,11 +3,22 @@
 //!
 //! The cell: a block of disks (radii uniform in `R(1 ± p)`, on a triangular
 //! lattice, relaxed without bonds, then bonded), whose top and bottom rows
-//! are the walls. The walls move at `±U/2` along x; the ends of the block
-//! are free. Gravity is off. In the middle half of the block the flow is
-//! simple shear; there the shear stress is the x-force the walls feel per
-//! unit length and thickness, and the shear rate is the slope of the
-//! particles' mean velocity profile `v_x(y)`.
+//! are the walls. The walls move at `±U/2` along x. Gravity is off. Two
+//! confinements ([`Confinement`]):
+//!
+//! - **fixed gap, free ends**: the walls keep their distance and the ends
+//!   of the block are free. In the middle half the flow is simple shear;
+//!   there the shear stress is the x-force the walls feel per unit length
+//!   and thickness. The sheared block dilates against the gap and builds a
+//!   normal stress of its own making, which its shear stress follows;
+//! - **periodic at a set normal stress**: the cell repeats along x (no
+//!   ends), and the top wall is a rigid plate free to move across the gap
+//!   under a set normal stress `σ_n`, as in the plane shear of granular
+//!   rheology (GDR MiDi 2004; da Cruz et al. 2005). The whole length is in
+//!   simple shear.
+//!
+//! The shear rate is the slope of the particles' mean velocity profile
+//! `v_x(y)`.
 //!
 //! Quasi-static by construction: the density is chosen per shear rate so
 //! that the inertial number `I = γ̇ d √(ρ/τ)` (with `τ` the expected
@@ -84,6 +95,24 @@ pub struct ShearCell {
     pub settle_strain: f64,
     /// Shear strain over which stress and rate are averaged.
     pub measure_strain: f64,
+    /// How the cell is bounded (default: fixed gap, free ends).
+    #[serde(default)]
+    pub confinement: Confinement,
+}
+
+/// How a shear cell is bounded along x and across its gap.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Confinement {
+    /// The walls at a fixed gap, the ends of the block free.
+    #[default]
+    FixedGap,
+    /// Periodic in x, the top wall a plate held at this normal stress
+    /// (Pa, compressive positive, > 0) and free to move across the gap.
+    Periodic {
+        /// The normal stress on the top wall (Pa).
+        normal_stress: f64,
+    },
 }
 
 impl ShearCell {
@@ -123,6 +152,7 @@ impl ShearCell {
             density: None,
             settle_strain: 3.0,
             measure_strain: 1.0,
+            confinement: Confinement::FixedGap,
         }
     }
 
@@ -171,8 +201,24 @@ impl ShearCell {
             self.measure_strain > 0.0,
             "> 0",
         )?;
+        if let Confinement::Periodic { normal_stress } = self.confinement {
+            check(
+                "confinement.normal_stress",
+                normal_stress,
+                normal_stress > 0.0,
+                "finite and > 0 Pa",
+            )?;
+        }
         self.bond.validate()?;
         Ok(())
+    }
+
+    /// The x period of the cell (m), if periodic: the lattice's length.
+    fn period(&self) -> Option<f64> {
+        match self.confinement {
+            Confinement::FixedGap => None,
+            Confinement::Periodic { .. } => Some(self.columns as f64 * 2.0 * self.radius),
+        }
     }
 
     /// The bonded cell with its walls moving for `rate` (1/s), and its density.
@@ -228,13 +274,32 @@ impl ShearCell {
             };
             engine.particles_mut().set_velocity(i, DVec2::new(v, 0.0))?;
         }
+        let top_mass = walls
+            .iter()
+            .zip(engine.particles().mass())
+            .filter(|(w, _)| **w == WallRow::Top)
+            .map(|(_, m)| m)
+            .sum();
+        let length = self
+            .period()
+            .unwrap_or((self.columns - 1) as f64 * 2.0 * self.radius);
+        let normal_load = match self.confinement {
+            Confinement::FixedGap => None,
+            Confinement::Periodic { normal_stress } => {
+                Some(normal_stress * length * self.thickness)
+            }
+        };
         let run = CellRun {
             walls,
             initial_bonds: bonds.len(),
             engine,
             bonds,
             height,
-            length: (self.columns - 1) as f64 * 2.0 * self.radius,
+            length,
+            periodic: self.period().is_some(),
+            normal_load,
+            top_mass,
+            top_speed: DVec2::new(0.5 * speed, 0.0),
         };
         Ok((run, density))
     }
@@ -274,41 +339,17 @@ impl ShearCell {
                 run.engine.particles_mut().set_velocity(i, DVec2::ZERO)?;
             }
         }
+        run.top_speed = DVec2::ZERO;
         let dt = run.engine.resolve_time_step_with(&run.bonds)?;
         run.bonds
             .check_time_step(run.engine.particles().bodies(), dt)?;
         let steps = (strain / (reference_rate * dt)).ceil() as u64;
         let load = stress * run.length * self.thickness;
-        let mass: f64 = run
-            .walls
-            .iter()
-            .zip(run.engine.particles().mass())
-            .filter(|(w, _)| **w == WallRow::Top)
-            .map(|(_, m)| m)
-            .sum();
-        let (mut speed, mut sum, mut count) = (0.0, 0.0, 0u64);
+        let (mut sum, mut count) = (0.0, 0u64);
         for s in 0..steps {
-            run.engine.step_with(&mut run.bonds)?;
-            let Some((force, _)) = run.engine.forces() else {
-                continue;
-            };
-            let resist: f64 = run
-                .walls
-                .iter()
-                .zip(&force)
-                .filter(|(w, _)| **w == WallRow::Top)
-                .map(|(_, f)| f.x)
-                .sum();
-            speed += dt * (resist + load) / mass;
-            for i in 0..run.walls.len() {
-                if run.walls[i] == WallRow::Top {
-                    run.engine
-                        .particles_mut()
-                        .set_velocity(i, DVec2::new(speed, 0.0))?;
-                }
-            }
+            run.step(dt, Some(load))?;
             if 2 * s >= steps {
-                sum += speed;
+                sum += run.top_speed.x;
                 count += 1;
             }
         }
@@ -332,6 +373,7 @@ impl ShearCell {
                 * (1.0 + self.polydispersity),
             local_damping: self.local_damping,
             time_step: TimeStep::Fraction(0.5),
+            period_x: self.period(),
             ..EngineConfig::default()
         };
         let mut engine = Engine::new(config, ContactModel::uniform(self.contact)?)?;
@@ -353,8 +395,10 @@ impl ShearCell {
                 r if r == self.rows - 1 => WallRow::Top,
                 _ => WallRow::None,
             };
+            // A periodic wall is covered by its images.
             let (first, last) = match wall {
                 WallRow::None => (0, self.columns as i64),
+                _ if self.period().is_some() => (0, self.columns as i64),
                 _ => (-extra, self.columns as i64 + extra),
             };
             for c in first..last {
@@ -392,12 +436,76 @@ struct CellRun {
     walls: Vec<WallRow>,
     engine: Engine,
     bonds: BondSet,
+    /// The gap at the start (m).
     height: f64,
+    /// The length over which the walls' forces are measured (m).
     length: f64,
+    periodic: bool,
+    /// The normal load on the top wall (N), if it is held at a stress.
+    normal_load: Option<f64>,
+    /// Mass of the top wall (kg).
+    top_mass: f64,
+    /// The top wall's velocity (m/s).
+    top_speed: DVec2,
     initial_bonds: usize,
 }
 
+/// PFC's local damping coefficient on the top plate's motion across the
+/// gap: it settles the plate on its load without braking a steady state.
+const PLATE_DAMPING: f64 = 0.7;
+
 impl CellRun {
+    /// One step; then the top wall moves as a plate under the forces the
+    /// block puts on it and its loads: `shear_load` (N) along x, if it is
+    /// driven by a stress (creep; `None`: at its set speed), and the normal
+    /// load across the gap, if it is held at a normal stress.
+    fn step(&mut self, dt: f64, shear_load: Option<f64>) -> Result<(), RheometerError> {
+        self.engine.step_with(&mut self.bonds)?;
+        if shear_load.is_none() && self.normal_load.is_none() {
+            return Ok(());
+        }
+        let Some((force, _)) = self.engine.forces() else {
+            return Ok(());
+        };
+        let on_top: DVec2 = self
+            .walls
+            .iter()
+            .zip(&force)
+            .filter(|(w, _)| **w == WallRow::Top)
+            .map(|(_, f)| *f)
+            .sum();
+        if let Some(load) = shear_load {
+            self.top_speed.x += dt * (on_top.x + load) / self.top_mass;
+        }
+        if let Some(load) = self.normal_load {
+            let mut accel = (on_top.y - load) / self.top_mass;
+            accel -= PLATE_DAMPING * accel.abs() * self.top_speed.y.signum();
+            self.top_speed.y += dt * accel;
+        }
+        for i in 0..self.walls.len() {
+            if self.walls[i] == WallRow::Top {
+                self.engine
+                    .particles_mut()
+                    .set_velocity(i, self.top_speed)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The mean gap between the wall rows' centres (m).
+    fn gap(&self) -> f64 {
+        let mean = |row: WallRow| {
+            let (sum, n) = self
+                .walls
+                .iter()
+                .zip(self.engine.particles().bodies())
+                .filter(|(w, _)| **w == row)
+                .fold((0.0, 0.0), |(s, n), (_, b)| (s + b.position.y, n + 1.0));
+            sum / n
+        };
+        mean(WallRow::Top) - mean(WallRow::Bottom)
+    }
+
     fn measure(
         mut self,
         cell: &ShearCell,
@@ -413,14 +521,26 @@ impl CellRun {
         let every = (measure / samples).max(1);
         let start_time = self.engine.time();
         let centre = 0.5 * self.length;
+        // Periodic: the whole length is measured.
+        let window = if self.periodic {
+            f64::INFINITY
+        } else {
+            0.25 * self.length
+        };
+        let measured_length = if self.periodic {
+            self.length
+        } else {
+            2.0 * window
+        };
         for _ in 0..settle {
-            self.engine.step_with(&mut self.bonds)?;
+            self.step(dt, None)?;
         }
         let (mut stress_sum, mut normal_sum, mut rate_sum, mut n_sum) = (0.0, 0.0, 0.0, 0usize);
+        let mut gap_sum = 0.0;
         let mut bond_history = Vec::new();
         let mut yielded_sum = 0.0;
         for s in 0..measure {
-            self.engine.step_with(&mut self.bonds)?;
+            self.step(dt, None)?;
             if s % every != 0 {
                 continue;
             }
@@ -429,11 +549,10 @@ impl CellRun {
             };
             let elapsed = self.engine.time() - start_time;
             let shift = 0.5 * rate * self.height * elapsed;
-            // Wall particles over the middle half of the block.
-            let window = 0.25 * self.length;
             let (mut fx, mut fy, mut count) = (0.0, 0.0, 0usize);
             for (i, w) in self.walls.iter().enumerate() {
                 let x = self.engine.particles().position(i).x;
+                // Fixed gap: the wall particles over the middle half.
                 let (inside, sign) = match w {
                     WallRow::Bottom => ((x + shift - centre).abs() < window, 1.0),
                     WallRow::Top => ((x - shift - centre).abs() < window, -1.0),
@@ -449,25 +568,23 @@ impl CellRun {
             if count == 0 {
                 continue;
             }
-            // Two walls: the mean of their stresses over the window length.
-            stress_sum += 0.5 * fx / (2.0 * window * cell.thickness);
-            normal_sum += 0.5 * fy / (2.0 * window * cell.thickness);
+            // Two walls: the mean of their stresses over the measured length.
+            stress_sum += 0.5 * fx / (measured_length * cell.thickness);
+            normal_sum += 0.5 * fy / (measured_length * cell.thickness);
+            gap_sum += self.gap();
             rate_sum += profile_slope(&self.engine, &self.walls, centre, window);
             yielded_sum += self.bonds.yielded_count() as f64 / self.bonds.len().max(1) as f64;
             n_sum += 1;
             bond_history.push(self.bonds.len());
         }
         let n = n_sum.max(1) as f64;
-        let profile = velocity_profile(
-            &self.engine,
-            &self.walls,
-            centre,
-            0.25 * self.length,
-            cell.rows,
-        );
+        let profile = velocity_profile(&self.engine, &self.walls, centre, window, cell.rows);
+        // The wall speeds over the gap as it was while measuring: a plate
+        // at a set stress moves with the block's dilation.
+        let imposed_rate = rate * self.height / (gap_sum / n);
         Ok(ShearPoint {
             profile,
-            imposed_rate: rate,
+            imposed_rate,
             shear_rate: rate_sum / n,
             shear_stress: stress_sum / n,
             normal_stress: normal_sum / n,
@@ -543,10 +660,11 @@ pub struct ShearPoint {
     pub shear_rate: f64,
     /// Mean wall shear stress (Pa).
     pub shear_stress: f64,
-    /// Mean wall normal stress over the middle half, compressive positive
-    /// (Pa): what the fixed gap holds back as the sheared block dilates. A
-    /// Bingham fluid would build none; a granular one's shear stress
-    /// follows it.
+    /// Mean wall normal stress, compressive positive (Pa), over the length
+    /// the shear stress is measured on. At a fixed gap it is what the gap
+    /// holds back as the sheared block dilates (a Bingham fluid would build
+    /// none; a granular one's shear stress follows it); in a periodic cell
+    /// it is the set normal stress, to within the plate's oscillation.
     #[serde(default)]
     pub normal_stress: f64,
     /// Density used for the quasi-static run (kg/m³).

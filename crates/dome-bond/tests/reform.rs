@@ -3,7 +3,7 @@
 //! do not depend on the thread count.
 #![allow(clippy::unwrap_used)]
 
-use dome_bond::rheometer::{rate_law, ShearCell};
+use dome_bond::rheometer::{rate_law, Confinement, ShearCell};
 use dome_bond::{BondLaw, BondSet, BondStrength, Reforming, Rheology};
 use dome_contact::glam::DVec2;
 use dome_contact::{
@@ -262,6 +262,46 @@ fn a_longer_fixed_gap_cell_builds_a_larger_normal_stress() {
     );
 }
 
+/// The small cell, periodic in x, its top wall held at `normal_stress` (Pa).
+fn periodic_cell(normal_stress: f64) -> ShearCell {
+    ShearCell {
+        confinement: Confinement::Periodic { normal_stress },
+        ..small_cell()
+    }
+}
+
+/// The plate across the gap settles on its load: the block's normal stress
+/// on the walls is the set one, whatever the block's dilation.
+#[test]
+fn a_periodic_cell_holds_its_top_wall_at_the_set_normal_stress() {
+    for normal_stress in [1e5, 1.2e6] {
+        let point = periodic_cell(normal_stress).shear(1e-4).unwrap();
+        let error = point.normal_stress / normal_stress - 1.0;
+        assert!(
+            error.abs() < 0.05,
+            "{normal_stress} Pa: measured {}",
+            point.normal_stress
+        );
+    }
+}
+
+/// At a set normal stress, with no ends to escape by, the sheared core's
+/// strength grows with the normal stress: a cohesive granular material,
+/// not a Bingham fluid, whose yield stress would not move (bond
+/// τ̄c = 0.4 MPa; docs/bonds.md). The rate is the slowest of the sweep
+/// (bond Bingham number 10).
+#[test]
+fn at_a_set_normal_stress_the_sheared_core_is_stronger_the_higher_the_stress() {
+    let shear = |normal_stress| {
+        periodic_cell(normal_stress)
+            .shear(4e-5)
+            .unwrap()
+            .shear_stress
+    };
+    let (low, high) = (shear(1e5), shear(1.2e6));
+    assert!(high > 2.0 * low, "0.1 MPa: {low} Pa, 1.2 MPa: {high} Pa");
+}
+
 /// The rate mode in the rheometer cell, bond values τ̄c = 0.4 MPa and
 /// η̄ = 10⁹ Pa s, over bond Bingham numbers 10 to 0.1: the bulk yields at a
 /// stress of the order of the bond strength and its stress grows with the
@@ -282,13 +322,14 @@ fn the_rate_mode_cell_is_a_yield_stress_fluid_whose_stress_grows_with_rate() {
 
 /// The acceptance test for the rate mode: with the cell's
 /// calibration, a prescribed τ₀ = 0.4 MPa and η over B = 10 … 0.1 come back
-/// within 15 %. Known gap: in this 9-row cell the fit scatters by ±10 %
-/// (τ₀) and ±28 % (η) between seeds, and at B ≤ 0.3 the calibrated bonds
-/// (η̄ ≈ 10 η) overlap the soft core contacts past half a radius (the run
-/// stops with a blow-up). See docs/bonds.md; needs a periodic (Lees–Edwards)
-/// cell and a larger sample.
+/// within 15 %. Known gap, and its cause: the bonded core is a cohesive
+/// granular material, not a Bingham fluid. In a periodic cell at a set
+/// normal stress σ_n its τ₀ goes from 0.12 τ̄c (0.1 MPa) to 3.6 τ̄c
+/// (9.6 MPa), and its shear stress cannot rise much above σ_n, so the
+/// viscous stress of B = 0.1 is out of reach at a dome's pressures; at a
+/// fixed gap the cell makes its own σ_n (docs/bonds.md).
 #[test]
-#[ignore = "known gap: the rheometer cell does not yet reproduce a prescribed Bingham law within 15 % (docs/bonds.md)"]
+#[ignore = "known gap: the bonded core's strength follows the normal stress (a granular material), so no cell reproduces a prescribed Bingham law within 15 % (docs/bonds.md)"]
 fn rate_mode_reproduces_a_prescribed_bingham_law_within_15_percent() {
     let (tau, eta) = (4e5, 1e9);
     let calibration = dome_bond::rheometer::Calibration {
