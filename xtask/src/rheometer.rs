@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use dome_sim::bond::rheometer::{
     fit_bingham, rates_for_bingham_numbers, BinghamFit, Calibration, Confinement, ShearCell,
-    ShearPoint,
+    ShearPoint, HOLDING_REACH, HOLDING_TENSILE_RATIO,
 };
 use dome_sim::bond::{BondLaw, Reforming};
 use dome_sim::contact::TimeStep;
@@ -81,6 +81,12 @@ pub struct Args {
     /// bulk ones (the paper's reading).
     #[arg(long, value_parser = parse_calibration, default_value = "1,1")]
     calibration: Calibration,
+    /// A core that holds together: bonds reaching a full radius, tensile
+    /// strength ten times the shear strength, and (rate mode) the
+    /// calibration measured for it (`Calibration::HOLDING_CORE`). Use with
+    /// `--normal-stress 1e5`, where it was calibrated.
+    #[arg(long, conflicts_with_all = ["reach", "tensile_ratio", "calibration"])]
+    holding: bool,
     /// Seed of the radius draw.
     #[arg(long, default_value_t = 7)]
     seed: u64,
@@ -116,15 +122,23 @@ pub fn run(args: &Args) -> Result<()> {
     if args.normal_stress.len() > 1 && args.mode != Mode::Rate {
         anyhow::bail!("several normal stresses are swept in the rate mode only: add --mode rate");
     }
+    let (reach, tensile_ratio, calibration) = if args.holding {
+        (
+            HOLDING_REACH,
+            HOLDING_TENSILE_RATIO,
+            Calibration::HOLDING_CORE,
+        )
+    } else {
+        (args.reach, args.tensile_ratio, args.calibration)
+    };
     if matches!(args.mode, Mode::Rate | Mode::Both) {
-        let mut law = args.calibration.rate_law(args.tau0, args.eta, 1.5);
-        law.reach_ratio = args.reach;
-        law.tensile_strength = args.tensile_ratio * law.shear_strength;
+        let mut law = calibration.rate_law(args.tau0, args.eta, 1.5);
+        law.reach_ratio = reach;
+        law.tensile_strength = tensile_ratio * law.shear_strength;
         println!(
-            "rate mode: bonds with tau_max {:.4e} Pa, eta {:.4e} Pa s (calibration {:?})",
+            "rate mode: bonds with tau_max {:.4e} Pa, eta {:.4e} Pa s, reach {reach} R, tensile {tensile_ratio} x tau_max (calibration {calibration:?})",
             law.shear_strength,
             law.plastic_viscosity(1.0),
-            args.calibration
         );
         let confinements: Vec<Option<f64>> = if args.normal_stress.is_empty() {
             vec![None]
@@ -164,8 +178,8 @@ pub fn run(args: &Args) -> Result<()> {
         // Eq. 5 at the step each point runs with; then the same k̄s and
         // density at half that step.
         let mut law = BondLaw::paper(args.tau0, args.eta, 1.0, 4.0 * 1.5)?;
-        law.reach_ratio = args.reach;
-        law.tensile_strength = args.tensile_ratio * law.shear_strength;
+        law.reach_ratio = reach;
+        law.tensile_strength = tensile_ratio * law.shear_strength;
         let normal_stress = args.normal_stress.first().copied();
         let cell_a = cell(args, law, Some(args.eta), normal_stress);
         let points = sweep(&cell_a, &rates)?;

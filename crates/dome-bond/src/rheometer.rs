@@ -773,6 +773,18 @@ impl Calibration {
         viscosity_factor: 1.0,
     };
 
+    /// The factors of the core that holds together ([`holding_law`]),
+    /// measured in the periodic cell at σ_n = 0.1 MPa (9 × 48 disks,
+    /// seed 7, bond Bingham numbers 10 … 0.1), by two rounds of
+    /// [`Calibration::from_fit`] for a bulk τ₀ = 0.4 MPa, η = 10⁹ Pa s.
+    /// On seeds 11 and 23 they give τ₀ within 4 % and η within 1 %
+    /// (docs/bonds.md). They are the packing's: a cell whose σ_n over τ₀
+    /// differs moves τ₀ by the packing's friction (μ ≈ 0.135).
+    pub const HOLDING_CORE: Self = Self {
+        yield_factor: 6.14,
+        viscosity_factor: 0.462,
+    };
+
     /// The factors from a fit of the rheometer to a cell run with bond
     /// strength `bond_yield` (Pa) and viscosity `bond_viscosity` (Pa s).
     pub fn from_fit(fit: &BinghamFit, bond_yield: f64, bond_viscosity: f64) -> Self {
@@ -817,6 +829,34 @@ pub fn rate_law(tau0: f64, eta: f64, radius: f64) -> BondLaw {
         viscous_length: 4.0 * radius,
         reach_ratio: 0.3,
     }
+}
+
+/// The reach of a core that holds together, over the smaller radius: a
+/// bond lets go only past a gap of a full radius ([`BondLaw::reach_ratio`]).
+pub const HOLDING_REACH: f64 = 1.0;
+
+/// The tensile strength of a core that holds together, over its shear
+/// strength.
+pub const HOLDING_TENSILE_RATIO: f64 = 10.0;
+
+/// A rate-mode core that holds together in shear, calibrated so that its
+/// bulk has yield stress `tau0` (Pa) and plastic viscosity `eta` (Pa s),
+/// for disks of mean radius `radius` (m): [`rate_law`] with the
+/// [`Calibration::HOLDING_CORE`] factors, bonds that reach a full radius
+/// ([`HOLDING_REACH`]) and yield in tension at ten times their shear
+/// strength ([`HOLDING_TENSILE_RATIO`]).
+///
+/// Why: with the paper's short reach and a tensile strength equal to the
+/// shear strength, a sheared block of bonded disks dilates, pulls its
+/// bonds past their reach and slides on a band, so its strength follows
+/// the normal stress (a granular material). Held together, it flows as a
+/// Bingham material whose τ₀ moves only with the packing's friction
+/// (μ ≈ 0.135). The paper states neither value for its core.
+pub fn holding_law(tau0: f64, eta: f64, radius: f64) -> BondLaw {
+    let mut law = Calibration::HOLDING_CORE.rate_law(tau0, eta, radius);
+    law.reach_ratio = HOLDING_REACH;
+    law.tensile_strength = HOLDING_TENSILE_RATIO * law.shear_strength;
+    law
 }
 
 /// splitmix64: a fixed, documented generator, so cells repeat.

@@ -3,7 +3,7 @@
 //! do not depend on the thread count.
 #![allow(clippy::unwrap_used)]
 
-use dome_bond::rheometer::{rate_law, Confinement, ShearCell};
+use dome_bond::rheometer::{holding_law, rate_law, Confinement, ShearCell};
 use dome_bond::{BondLaw, BondSet, BondStrength, Reforming, Rheology};
 use dome_contact::glam::DVec2;
 use dome_contact::{
@@ -320,26 +320,48 @@ fn the_rate_mode_cell_is_a_yield_stress_fluid_whose_stress_grows_with_rate() {
     assert!(pairs[2].1 > 2.0 * pairs[0].1, "{pairs:?}");
 }
 
-/// The acceptance test for the rate mode: with the cell's
-/// calibration, a prescribed τ₀ = 0.4 MPa and η over B = 10 … 0.1 come back
-/// within 15 %. Known gap, and its cause: the bonded core is a cohesive
-/// granular material, not a Bingham fluid. In a periodic cell at a set
-/// normal stress σ_n its τ₀ goes from 0.12 τ̄c (0.1 MPa) to 3.6 τ̄c
-/// (9.6 MPa), and its shear stress cannot rise much above σ_n, so the
-/// viscous stress of B = 0.1 is out of reach at a dome's pressures; at a
-/// fixed gap the cell makes its own σ_n (docs/bonds.md).
+/// The default cell (9 × 48), periodic at σ_n = 0.1 MPa, with a core that
+/// holds together calibrated for a bulk τ₀ (Pa) and η (Pa s), on `seed`.
+fn holding_cell(tau0: f64, eta: f64, seed: u64) -> ShearCell {
+    ShearCell {
+        confinement: Confinement::Periodic { normal_stress: 1e5 },
+        seed,
+        ..ShearCell::paper_core(holding_law(tau0, eta, 1.5))
+    }
+}
+
+/// The acceptance test for the rate mode: a prescribed
+/// τ₀ = 0.4 MPa and η = 10⁹ Pa s over B = 10 … 0.1 come back within 15 %.
+/// From a core that holds together (bonds reaching a full radius, tensile
+/// strength 10 τ̄c; with the paper's short reach the core is granular, as
+/// the test above shows), in the periodic cell at σ_n = 0.1 MPa, on seed
+/// 11: the calibration was made on seed 7. Measured: τ₀ +3.3 %, η +0.5 %,
+/// largest residual 4.6 % (docs/bonds.md).
 #[test]
-#[ignore = "known gap: the bonded core's strength follows the normal stress (a granular material), so no cell reproduces a prescribed Bingham law within 15 % (docs/bonds.md)"]
-fn rate_mode_reproduces_a_prescribed_bingham_law_within_15_percent() {
+fn a_core_that_holds_together_reproduces_a_prescribed_bingham_law_within_15_percent() {
     let (tau, eta) = (4e5, 1e9);
-    let calibration = dome_bond::rheometer::Calibration {
-        yield_factor: 0.615,
-        viscosity_factor: 0.106,
-    };
-    let cell = ShearCell::paper_core(calibration.rate_law(tau, eta, 1.5));
-    let (_, fit) = sweep_and_fit(&cell, tau, eta, 5);
+    let (_, fit) = sweep_and_fit(&holding_cell(tau, eta, 11), tau, eta, 5);
     assert!((fit.yield_stress / tau - 1.0).abs() < 0.15, "{fit:?}");
     assert!((fit.viscosity / eta - 1.0).abs() < 0.15, "{fit:?}");
+}
+
+/// The same core under a held shear stress: at 0.75 τ₀ it creeps more
+/// than 100× slower than at 1.25 τ₀ (measured: 1.2 × 10⁻¹⁰ against
+/// 1.1 × 10⁻⁷ s⁻¹), and at 2 τ₀ it flows at the Bingham rate
+/// `(τ − τ₀)/η` within 25 % (measured −10 %).
+#[test]
+fn the_held_together_core_creeps_below_its_yield_stress_and_flows_as_bingham_above() {
+    let (tau, eta) = (4e5, 1e9);
+    let cell = holding_cell(tau, eta, 7);
+    let creep = |stress| cell.creep(stress, 1e-4, 1.0).unwrap();
+    let (below, above) = (creep(0.75 * tau), creep(1.25 * tau));
+    assert!(above > 100.0 * below.abs(), "below {below}, above {above}");
+    let bingham = tau / eta;
+    let flow = creep(2.0 * tau);
+    assert!(
+        (flow / bingham - 1.0).abs() < 0.25,
+        "{flow} against {bingham}"
+    );
 }
 
 /// Stress held on the wall of the freshly bonded cell (bond τ̄c = 0.4 MPa):

@@ -197,19 +197,36 @@ pub enum Mixing {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Bonds {
-    /// Bond shear strength `τ_max` (Pa), also the tensile strength.
+    /// Bond shear strength `τ_max` (Pa).
     pub shear_strength: f64,
+    /// Bond tensile strength over the shear strength (dimensionless, > 0).
+    /// Default 1; the paper gives none. A core that holds together in
+    /// shear (`dome_bond::rheometer::holding_law`) has 10.
+    #[serde(default = "one")]
+    pub tensile_ratio: f64,
     /// Bond stiffness per unit area (Pa/m), normal and shear.
     pub stiffness: f64,
     /// What the bond does at its strength.
     pub rheology: Rheology,
-    /// Reach (gap over the radius) within which bonds hold and form.
+    /// Reach (gap over the radius) within which bonds hold (dimensionless,
+    /// in [0, 1]), and form unless `form_gap_ratio` says otherwise.
     pub reach_ratio: f64,
+    /// Gap over the radius up to which bonds form and re-form
+    /// (dimensionless, in [0, reach_ratio]); default: the reach.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub form_gap_ratio: Option<f64>,
     /// Changes of the strength given to magma injected after a trigger
     /// (the Pelean experiment: 40 MPa once R_2D reaches 105 m). Triggers are
     /// checked at output times.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub schedule: Vec<StrengthChange>,
+}
+
+impl Bonds {
+    /// The gap over the radius up to which bonds form and re-form.
+    pub fn form_gap(&self) -> f64 {
+        self.form_gap_ratio.unwrap_or(self.reach_ratio)
+    }
 }
 
 /// A change of the injected magma's bond strength.
@@ -222,8 +239,8 @@ pub struct StrengthChange {
     /// Trigger: the simulated time reaches this (s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_after: Option<f64>,
-    /// New bond shear strength (and tensile strength) for magma injected
-    /// from then on (Pa).
+    /// New bond shear strength for magma injected from then on (Pa); its
+    /// tensile strength is [`Bonds::tensile_ratio`] times it.
     pub shear_strength: f64,
 }
 
@@ -661,6 +678,7 @@ impl Scene {
         if let Rheology::Rate { viscosity } = self.bonds.rheology {
             positive("bonds.rheology.viscosity", viscosity)?;
         }
+        positive("bonds.tensile_ratio", self.bonds.tensile_ratio)?;
         let reach = self.bonds.reach_ratio;
         if !(reach.is_finite() && (0.0..=1.0).contains(&reach)) {
             return Err(SceneError::InvalidValue {
@@ -668,6 +686,15 @@ impl Scene {
                 value: reach,
                 allowed: "in [0, 1]",
             });
+        }
+        if let Some(gap) = self.bonds.form_gap_ratio {
+            if !(gap.is_finite() && (0.0..=reach).contains(&gap)) {
+                return Err(SceneError::InvalidValue {
+                    field: "bonds.form_gap_ratio",
+                    value: gap,
+                    allowed: "in [0, bonds.reach_ratio]",
+                });
+            }
         }
         positive("particles.radius", self.particles.radius)?;
         let spread = self.particles.spread;

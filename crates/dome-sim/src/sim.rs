@@ -172,7 +172,7 @@ impl Simulation {
             radius_multiplier: 1.0,
             normal_stiffness: scene.bonds.stiffness,
             shear_stiffness: scene.bonds.stiffness,
-            tensile_strength: scene.bonds.shear_strength,
+            tensile_strength: scene.bonds.tensile_ratio * scene.bonds.shear_strength,
             shear_strength: scene.bonds.shear_strength,
             // Time compression: strain rates grow by c, so η/c keeps B.
             rheology: match scene.bonds.rheology {
@@ -190,7 +190,7 @@ impl Simulation {
             CORE,
             Reforming {
                 interval: 10,
-                max_gap_ratio: scene.bonds.reach_ratio,
+                max_gap_ratio: scene.bonds.form_gap(),
             },
         )?;
         let mut sim = Self {
@@ -221,7 +221,7 @@ impl Simulation {
         }
         sim.fill_regions()?;
         sim.bonds
-            .bond_neighbours(&mut sim.engine, sim.scene.bonds.reach_ratio)?;
+            .bond_neighbours(&mut sim.engine, sim.scene.bonds.form_gap())?;
         Ok(sim)
     }
 
@@ -491,7 +491,7 @@ impl Simulation {
             if fired {
                 let s = change.shear_strength;
                 self.bonds.set_injection_strength(dome_bond::BondStrength {
-                    tensile: s,
+                    tensile: self.scene.bonds.tensile_ratio * s,
                     shear: s,
                 })?;
                 self.schedule_done[k] = true;

@@ -226,3 +226,39 @@ fn one_setting_changes_by_its_path_and_bad_ones_leave_the_scene_as_it_was() {
     }
     assert_eq!(scene, before, "refused settings changed the scene");
 }
+
+/// The bonds' tensile ratio and forming gap reach the bond law, and values
+/// out of range are refused with their field.
+#[test]
+fn the_bonds_tensile_ratio_and_forming_gap_reach_the_bonds() {
+    let mut scene = Scene::builtin("quick").unwrap();
+    scene.set("bonds.tensile_ratio", "10").unwrap();
+    scene.set("bonds.reach_ratio", "1.0").unwrap();
+    scene.set("bonds.form_gap_ratio", "0.3").unwrap();
+    let sim = dome_sim::Simulation::new(scene.clone()).unwrap();
+    let law = sim.bonds().law();
+    assert_eq!(law.tensile_strength, 10.0 * scene.bonds.shear_strength);
+    assert_eq!(law.reach_ratio, 1.0);
+    assert_eq!(sim.bonds().reforming().max_gap_ratio, 0.3);
+    let strengths = sim.bonds().bonds().iter().map(|b| b.strength);
+    assert!(strengths
+        .into_iter()
+        .all(|s| s.tensile == 10.0 * s.shear && s.shear == scene.bonds.shear_strength));
+    // Bonds formed across gaps up to 0.3 R only, not the full reach.
+    let bodies = sim.engine().particles().bodies();
+    for b in sim.bonds().bonds() {
+        let (p, q) = (&bodies[b.i as usize], &bodies[b.j as usize]);
+        let gap = (q.position - p.position).length() - p.radius - q.radius;
+        assert!(gap <= 0.3 * p.radius.min(q.radius) + 1e-12, "gap {gap}");
+    }
+    let field = |key: &str, value: &str| {
+        let mut s = Scene::builtin("quick").unwrap();
+        field_of(s.set(key, value).unwrap_err())
+    };
+    assert_eq!(field("bonds.tensile_ratio", "0"), "bonds.tensile_ratio");
+    assert_eq!(field("bonds.form_gap_ratio", "0.5"), "bonds.form_gap_ratio");
+    assert_eq!(
+        field("bonds.form_gap_ratio", "-0.1"),
+        "bonds.form_gap_ratio"
+    );
+}
