@@ -50,6 +50,16 @@
 //! particle ([`BondSet::set_particle_strength`]); existing bonds keep the
 //! strength they formed with.
 //!
+//! ## What the core is in bulk ([`rheometer`]; docs/bonds.md)
+//! Sheared in a cell periodic in x at a set normal stress σ_n, the core
+//! with the paper's reading (reach 0.3 R, tensile = shear strength) is a
+//! cohesive granular material: it dilates, shears in a band, and its
+//! strength follows σ_n (τ₀ from 0.12 τ̄c at 0.1 MPa to 3.6 τ̄c at
+//! 9.6 MPa). A core that holds together ([`rheometer::holding_law`]:
+//! bonds reaching a radius, tensile strength 10 τ̄c, calibrated) is a
+//! Bingham material: a prescribed τ₀ and η come back within 4 % and 1 %,
+//! with a residual friction μ ≈ 0.135 of the disk packing.
+//!
 //! ## Where the explicit scheme stops (see docs/bonds.md)
 //! Two equal disks of mass `m` joined by a bond are stable for
 //! `Δt < 2/√(6 k̄s A/m)` (the shear mode, mobility `3/m` per disk at the

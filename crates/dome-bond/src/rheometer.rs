@@ -20,6 +20,25 @@
 //! The shear rate is the slope of the particles' mean velocity profile
 //! `v_x(y)`.
 //!
+//! ## Example: the held-together core at a set normal stress
+//! ```
+//! use dome_bond::rheometer::{holding_law, Confinement, ShearCell};
+//!
+//! // Calibrated for a bulk τ₀ = 0.4 MPa and η = 1e9 Pa s; a small cell.
+//! let mut cell = ShearCell::paper_core(holding_law(4e5, 1e9, 1.5));
+//! cell.rows = 7;
+//! cell.columns = 24;
+//! cell.settle_strain = 0.5;
+//! cell.confinement = Confinement::Periodic { normal_stress: 1e5 };
+//! let point = cell.shear(1e-3)?;
+//! // The plate holds its load, and the block carries about τ₀ + η γ̇
+//! // (+16 % in this small cell; the default cell's fit is within 4 %).
+//! assert!((point.normal_stress / 1e5 - 1.0).abs() < 0.1);
+//! let bingham = 4e5 + 1e9 * point.shear_rate;
+//! assert!((point.shear_stress / bingham - 1.0).abs() < 0.3, "{} against {bingham}", point.shear_stress);
+//! # Ok::<(), dome_bond::rheometer::RheometerError>(())
+//! ```
+//!
 //! Quasi-static by construction: the density is chosen per shear rate so
 //! that the inertial number `I = γ̇ d √(ρ/τ)` (with `τ` the expected
 //! stress) takes a set value; density changes nothing else in a
