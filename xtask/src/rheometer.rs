@@ -382,7 +382,7 @@ fn draw(path: &std::path::Path, args: &Args, series: &[Series]) -> Result<()> {
         .label("Eq. 14, τ = τ₀ + η γ̇ (prescribed)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
     let colours = [RED, BLUE, GREEN, MAGENTA, CYAN, RGBColor(230, 140, 0)];
-    for (s, colour) in series.iter().zip(colours) {
+    for (s, &colour) in series.iter().zip(colours.iter().cycle()) {
         let pts: Vec<(f64, f64)> = s
             .points
             .iter()
@@ -427,13 +427,15 @@ mod tests {
 
     #[test]
     fn the_envelope_line_goes_through_its_points() {
-        let (a, b) = fit_line(&[(1e5, 7e4), (4e5, 1.6e5), (1.2e6, 4e5)]).unwrap();
-        // Not collinear: the least-squares line, checked by its normal equations.
-        let residual = |x: f64, y: f64| y - a - b * x;
         let pts = [(1e5, 7e4), (4e5, 1.6e5), (1.2e6, 4e5)];
+        let (a, b) = fit_line(&pts).unwrap();
+        // Not collinear: the least-squares line, checked by its normal
+        // equations (residuals sum to zero, and are orthogonal to x).
+        let residual = |x: f64, y: f64| y - a - b * x;
         let r: f64 = pts.iter().map(|&(x, y)| residual(x, y)).sum();
         let rx: f64 = pts.iter().map(|&(x, y)| x * residual(x, y)).sum();
-        assert!(r.abs() < 1e-6 && rx.abs() < 1e-0, "{r} {rx}");
+        let scale: f64 = pts.iter().map(|&(x, y)| x * y).sum();
+        assert!(r.abs() < 1e-9 * 4e5 && rx.abs() < 1e-12 * scale, "{r} {rx}");
         let (a, b) = fit_line(&[(0.0, 2.0), (2.0, 6.0)]).unwrap();
         assert!((a - 2.0).abs() < 1e-12 && (b - 2.0).abs() < 1e-12);
         assert!(fit_line(&[(1.0, 2.0)]).is_none());
