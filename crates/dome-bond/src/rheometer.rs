@@ -293,12 +293,10 @@ impl ShearCell {
             };
             engine.particles_mut().set_velocity(i, DVec2::new(v, 0.0))?;
         }
-        let top_mass = walls
-            .iter()
-            .zip(engine.particles().mass())
-            .filter(|(w, _)| **w == WallRow::Top)
-            .map(|(_, m)| m)
-            .sum();
+        let top: Vec<usize> = (0..walls.len())
+            .filter(|&i| walls[i] == WallRow::Top)
+            .collect();
+        let top_mass = top.iter().map(|&i| engine.particles().mass()[i]).sum();
         let length = self
             .period()
             .unwrap_or((self.columns - 1) as f64 * 2.0 * self.radius);
@@ -315,8 +313,8 @@ impl ShearCell {
             bonds,
             height,
             length,
-            periodic: self.period().is_some(),
             normal_load,
+            top,
             top_mass,
             top_speed: DVec2::new(0.5 * speed, 0.0),
         };
@@ -459,9 +457,11 @@ struct CellRun {
     height: f64,
     /// The length over which the walls' forces are measured (m).
     length: f64,
-    periodic: bool,
-    /// The normal load on the top wall (N), if it is held at a stress.
+    /// The normal load on the top wall (N), if it is held at a stress
+    /// (the periodic cell).
     normal_load: Option<f64>,
+    /// The top wall's particles.
+    top: Vec<usize>,
     /// Mass of the top wall (kg).
     top_mass: f64,
     /// The top wall's velocity (m/s).
@@ -483,16 +483,15 @@ impl CellRun {
         if shear_load.is_none() && self.normal_load.is_none() {
             return Ok(());
         }
-        let Some((force, _)) = self.engine.forces() else {
+        let engine = &self.engine;
+        let Some(on_top) = self
+            .top
+            .iter()
+            .map(|&i| engine.force_on(i).map(|(f, _)| f))
+            .sum::<Option<DVec2>>()
+        else {
             return Ok(());
         };
-        let on_top: DVec2 = self
-            .walls
-            .iter()
-            .zip(&force)
-            .filter(|(w, _)| **w == WallRow::Top)
-            .map(|(_, f)| *f)
-            .sum();
         if let Some(load) = shear_load {
             self.top_speed.x += dt * (on_top.x + load) / self.top_mass;
         }
@@ -501,12 +500,10 @@ impl CellRun {
             accel -= PLATE_DAMPING * accel.abs() * self.top_speed.y.signum();
             self.top_speed.y += dt * accel;
         }
-        for i in 0..self.walls.len() {
-            if self.walls[i] == WallRow::Top {
-                self.engine
-                    .particles_mut()
-                    .set_velocity(i, self.top_speed)?;
-            }
+        for &i in &self.top {
+            self.engine
+                .particles_mut()
+                .set_velocity(i, self.top_speed)?;
         }
         Ok(())
     }
@@ -541,16 +538,13 @@ impl CellRun {
         let start_time = self.engine.time();
         let centre = 0.5 * self.length;
         // Periodic: the whole length is measured.
-        let window = if self.periodic {
+        let periodic = self.normal_load.is_some();
+        let window = if periodic {
             f64::INFINITY
         } else {
             0.25 * self.length
         };
-        let measured_length = if self.periodic {
-            self.length
-        } else {
-            2.0 * window
-        };
+        let measured_length = if periodic { self.length } else { 2.0 * window };
         for _ in 0..settle {
             self.step(dt, None)?;
         }

@@ -1582,38 +1582,39 @@ impl Engine {
     /// force hooks, before local damping. `None` before the first step or
     /// after particles were added or removed.
     pub fn forces(&self) -> Option<(Vec<DVec2>, Vec<f64>)> {
-        if !self.forces_valid {
+        (0..self.particles.len())
+            .map(|i| self.force_on(i))
+            .collect::<Option<Vec<_>>>()
+            .map(|pairs| pairs.into_iter().unzip())
+    }
+
+    /// [`Engine::forces`] for particle `i` alone: for a caller that needs a
+    /// few particles' forces every step (a loaded wall of disks), without
+    /// summing them all. `None` as for `forces`, or if `i` is out of range.
+    pub fn force_on(&self, i: usize) -> Option<(DVec2, f64)> {
+        let p = &self.particles;
+        if !self.forces_valid || i >= p.len() {
             return None;
         }
-        let p = &self.particles;
         let list = &self.list;
-        let n = p.len();
-        let with_extra = self.extra_force.len() == n;
-        let mut force = Vec::with_capacity(n);
-        let mut torque = Vec::with_capacity(n);
-        for i in 0..n {
-            let (mut sum, mut ft_sum, mut cut_sum) = pair_sums(
-                list,
-                &self.pair_force,
-                &list.col_start[i..i + 2],
-                &list.row_start[i..i + 2],
-            );
-            for c in &self.wall_force[list.wall_start[i] as usize..list.wall_start[i + 1] as usize]
-            {
-                sum += c.force;
-                ft_sum += c.ft;
-                cut_sum += c.ft_cut;
-            }
-            let mut moment = p.body[i].radius * ft_sum - cut_sum + p.external_torque[i];
-            sum += p.external_force[i];
-            if with_extra {
-                sum += self.extra_force[i];
-                moment += self.extra_torque[i];
-            }
-            force.push(sum + p.mass[i] * self.config.gravity);
-            torque.push(moment);
+        let (mut sum, mut ft_sum, mut cut_sum) = pair_sums(
+            list,
+            &self.pair_force,
+            &list.col_start[i..i + 2],
+            &list.row_start[i..i + 2],
+        );
+        for c in &self.wall_force[list.wall_start[i] as usize..list.wall_start[i + 1] as usize] {
+            sum += c.force;
+            ft_sum += c.ft;
+            cut_sum += c.ft_cut;
         }
-        Some((force, torque))
+        let mut moment = p.body[i].radius * ft_sum - cut_sum + p.external_torque[i];
+        sum += p.external_force[i];
+        if self.extra_force.len() == p.len() {
+            sum += self.extra_force[i];
+            moment += self.extra_torque[i];
+        }
+        Some((sum + p.mass[i] * self.config.gravity, moment))
     }
 
     /// Each disk's speed (m/s) relative to the mean velocity of its listed
