@@ -39,8 +39,16 @@ pub(crate) struct NeighbourList {
     pub position_at_build: Vec<DVec2>,
 }
 
-/// Fewest candidate pairs worth a part (a worker) of their own.
+/// Fewest candidate pairs worth a part of their own.
 const MIN_PAIRS_PER_PART: usize = 2048;
+
+/// Parts per worker thread when there is more than one: the pool's work
+/// stealing evens out parts that cost more than their share of pairs (a
+/// dense region's particles, walls), where one part per worker leaves the
+/// other waiting. 4 against 1 on the 2-worker column benchmark: 4.97 against
+/// 4.60 × 10⁷ particle-steps/s (medians of 6 alternating runs, faster in
+/// all 6); 12 was no better than 4.
+const PARTS_PER_WORKER: usize = 4;
 
 /// Split a pair key.
 #[inline(always)]
@@ -255,13 +263,17 @@ impl NeighbourList {
             self.col_start[p + 1] += self.col_start[p];
             self.wall_start[p + 1] += self.wall_start[p];
         }
-        // One part per worker thread, at equal shares of the pairs.
+        // Parts at equal shares of the pairs, a few per worker thread.
         let pairs = self.keys.len();
+        let workers = rayon::current_num_threads();
+        let wanted = if workers > 1 {
+            PARTS_PER_WORKER * workers
+        } else {
+            1
+        };
         // Small systems stay on the calling thread: handing a few
         // microseconds of work to a pool costs more than it saves.
-        let parts = rayon::current_num_threads()
-            .min(pairs / MIN_PAIRS_PER_PART)
-            .clamp(1, n.max(1));
+        let parts = wanted.min(pairs / MIN_PAIRS_PER_PART).clamp(1, n.max(1));
         self.part_bounds.clear();
         self.part_bounds.push(0);
         for s in 1..parts {

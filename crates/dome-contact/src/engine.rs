@@ -13,9 +13,10 @@
 //!    `x(t + Δt) = x(t) + Δt v(t + Δt/2)` (the same for rotation);
 //! 4. blow-up checks.
 //!
-//! Work is split into one contiguous part of the particles (and their pairs)
-//! per worker thread, the same every step, so each core keeps its data; the
-//! split changes the speed, never the results.
+//! Work is split into contiguous parts of the particles (and their pairs),
+//! a few per worker thread so that work stealing evens them out, the same
+//! until the next neighbour build; the split changes the speed, never the
+//! results.
 //!
 //! The arithmetic is that of LAMMPS's `nve/sphere` to rounding: its forces
 //! at `x(t)` also see `v(t − Δt/2)`.
@@ -1388,8 +1389,7 @@ impl Engine {
             clock = now;
         };
         // Contact pairs, in parallel, into the pair-indexed buffer.
-        // One contiguous part per worker, the same rows every step, so that
-        // each core keeps its own pairs and bodies in its cache.
+        // Contiguous parts, the same rows until the next build.
         let pair_bounds: Vec<u32> = self
             .list
             .part_bounds
