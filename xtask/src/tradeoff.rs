@@ -7,7 +7,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Result;
-use dome_sim::{Record, Scene, Simulation};
+use dome_sim::bond::DashpotScheme;
+use dome_sim::{Record, Scene, Simulation, StepControl};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -65,6 +66,12 @@ enum Device {
     /// Coarser disks: the radius × 1.5, 2, 3 (a disk count ∝ R⁻², a step
     /// ∝ R: the cost falls as R⁻³).
     ParticleSize,
+    /// The step following the critical step as the dome grows
+    /// (`run.time_step_control = "adaptive"`) at 0.5, 0.8 and 0.95.
+    AdaptiveStep,
+    /// Implicit dashpots (`bonds.dashpots = "implicit"`): with the
+    /// reference's fixed step, and with the adaptive step at 0.5 and 0.8.
+    ImplicitDashpots,
     /// The scene's own settings.
     SceneDefaults,
 }
@@ -79,17 +86,21 @@ impl Device {
             Device::SofterContacts => "softer contacts",
             Device::Skin => "skin",
             Device::ParticleSize => "particle size",
+            Device::AdaptiveStep => "adaptive step",
+            Device::ImplicitDashpots => "implicit dashpots",
             Device::SceneDefaults => "scene defaults",
         }
     }
 
-    const ALL: [Device; 7] = [
+    const ALL: [Device; 9] = [
         Device::MassScaling,
         Device::TimeCompression,
         Device::TimeStep,
         Device::SofterContacts,
         Device::Skin,
         Device::ParticleSize,
+        Device::AdaptiveStep,
+        Device::ImplicitDashpots,
         Device::SceneDefaults,
     ];
 }
@@ -194,6 +205,36 @@ fn ladder(base: &Scene, reference: &Scene, devices: &[Device]) -> Vec<Rung> {
         add(Device::ParticleSize, format!("R × {k}"), &|s| {
             s.particles.radius *= k
         });
+    }
+    for f in [0.5, 0.8, 0.95] {
+        add(
+            Device::AdaptiveStep,
+            format!("adaptive, {f} Δt_crit"),
+            &|s| {
+                s.run.time_step_control = StepControl::Adaptive;
+                s.run.time_step_fraction = f;
+            },
+        );
+    }
+    let f0 = reference.run.time_step_fraction;
+    for (control, f) in [
+        (StepControl::Fixed, f0),
+        (StepControl::Adaptive, 0.5),
+        (StepControl::Adaptive, 0.8),
+    ] {
+        let name = match control {
+            StepControl::Fixed => "fixed",
+            StepControl::Adaptive => "adaptive",
+        };
+        add(
+            Device::ImplicitDashpots,
+            format!("implicit, {name} {f} Δt_crit"),
+            &|s| {
+                s.bonds.dashpots = DashpotScheme::Implicit;
+                s.run.time_step_control = control;
+                s.run.time_step_fraction = f;
+            },
+        );
     }
     add(
         Device::SceneDefaults,
@@ -574,6 +615,8 @@ where
         (Device::SofterContacts.label(), MAGENTA),
         (Device::Skin.label(), RGBColor(200, 130, 0)),
         (Device::ParticleSize.label(), CYAN),
+        (Device::AdaptiveStep.label(), RGBColor(120, 60, 20)),
+        (Device::ImplicitDashpots.label(), RGBColor(100, 100, 100)),
     ];
     let point = |o: &Outcome| {
         (

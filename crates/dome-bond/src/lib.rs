@@ -98,4 +98,4 @@ mod set;
 
 pub use error::BondError;
 pub use law::{BondLaw, BondSection, BondStrength, Reforming, Rheology};
-pub use set::{Bond, BondSet, BondStats};
+pub use set::{Bond, BondSet, BondStats, DashpotScheme};

@@ -1,7 +1,7 @@
 //! The bonds of a run: a [`ForceHook`] for the dome-contact engine.
 
 use dome_contact::glam::DVec2;
-use dome_contact::{separation, Body, Engine, EngineView, ForceHook};
+use dome_contact::{separation, Body, DampingBlock, Engine, EngineView, ForceHook};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -67,6 +67,23 @@ pub struct BondStats {
     pub dissolved: u64,
 }
 
+/// How the rate mode's viscous element (its dashpots) is integrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DashpotScheme {
+    /// With the other forces: stable for `η Δt < m L₀ / (3A)` on a bonded
+    /// pair, which at small masses (the paper's disks, little mass
+    /// scaling) sets the step.
+    #[default]
+    Explicit,
+    /// The disks with dashpots kicked with `(M + 2Δt D)⁻¹` (dome-contact's
+    /// [`DampingBlock`]): stable for any `η Δt`, so the step is the
+    /// springs'; the same forces in steady flow, at the price of an inertia
+    /// added along the dashpots, `2 c Δt` (a local mass scaling of
+    /// `1 + 2cΔt/m`).
+    Implicit,
+}
+
 /// What happened to a bond on one step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 enum Outcome {
@@ -92,12 +109,18 @@ pub struct BondSet {
     thickness: f64,
     material: u16,
     reforming: Reforming,
+    /// How the viscous element is integrated.
+    dashpots: DashpotScheme,
     bonds: Vec<Bond>,
     #[serde(skip)]
     applied: Vec<Applied>,
-    /// The rate mode's viscous forces of the last step, by pair.
+    /// The rate mode's viscous forces of the last step, by pair, with the
+    /// pair's dashpot coefficient (N s/m).
     #[serde(skip)]
-    viscous: Vec<(usize, usize, Applied)>,
+    viscous: Vec<(usize, usize, Applied, f64)>,
+    /// With implicit dashpots, their damping per particle at the last step.
+    #[serde(skip)]
+    damping: Vec<DampingBlock>,
     /// The candidate pairs of which both particles are of `material`, and
     /// the engine's pair-list version they were taken from: the viscous
     /// element and re-forming look at these only (the talus pairs, most of
@@ -134,9 +157,11 @@ impl BondSet {
             thickness,
             material,
             reforming,
+            dashpots: DashpotScheme::Explicit,
             bonds: Vec::new(),
             applied: Vec::new(),
             viscous: Vec::new(),
+            damping: Vec::new(),
             core_pairs: Vec::new(),
             core_pairs_version: None,
             particle_strength: Vec::new(),
@@ -149,6 +174,22 @@ impl BondSet {
     /// The bond law.
     pub fn law(&self) -> &BondLaw {
         &self.law
+    }
+
+    /// The set integrating its viscous element by `scheme`.
+    pub fn with_dashpots(mut self, scheme: DashpotScheme) -> Self {
+        self.dashpots = scheme;
+        self
+    }
+
+    /// How the viscous element is integrated.
+    pub fn dashpots(&self) -> DashpotScheme {
+        self.dashpots
+    }
+
+    /// Whether the engine integrates the viscous element implicitly.
+    fn has_implicit_dashpots(&self) -> bool {
+        self.dashpots == DashpotScheme::Implicit && self.law.dashpot(1.0) > 0.0
     }
     /// The bonds, sorted by `(i, j)`.
     pub fn bonds(&self) -> &[Bond] {
@@ -329,7 +370,7 @@ impl BondSet {
         torque: &mut [f64],
     ) {
         let (law, thickness, material) = (self.law, self.thickness, self.material);
-        let pair = |&key: &u64| -> Option<(usize, usize, Applied)> {
+        let pair = |&key: &u64| -> Option<(usize, usize, Applied, f64)> {
             let (i, j) = ((key >> 32) as usize, (key & 0xffff_ffff) as usize);
             let (p, q) = (bodies.get(i)?, bodies.get(j)?);
             if p.material != material || q.material != material {
@@ -361,6 +402,7 @@ impl BondSet {
                     torque_j: arm2 * fs,
                     outcome: Outcome::Intact,
                 },
+                c,
             ))
         };
         // The buffer is kept from step to step (no allocation per step);
@@ -372,11 +414,23 @@ impl BondSet {
             self.viscous
                 .par_extend(keys.par_iter().with_min_len(BOND_CHUNK).filter_map(pair));
         }
-        for &(i, j, a) in &self.viscous {
+        for &(i, j, a, _) in &self.viscous {
             force[i] += a.force;
             force[j] -= a.force;
             torque[i] += a.torque_i;
             torque[j] += a.torque_j;
+        }
+        if self.has_implicit_dashpots() {
+            self.damping.clear();
+            self.damping.resize(bodies.len(), DampingBlock::default());
+            // The slip velocity is `vᵢ − vⱼ + (ωᵢ ℓᵢ + ωⱼ ℓⱼ) t` with the
+            // levers `ℓ t` = the bond point's arm turned a quarter: the
+            // second disk's translation enters with a minus, and so does its
+            // arm (`arm_j` points back along −n).
+            for &(i, j, a, c) in &self.viscous {
+                self.damping[i].add(c, a.arm_i.perp());
+                self.damping[j].add(c, a.arm_j.perp());
+            }
         }
     }
 
@@ -424,6 +478,10 @@ impl BondSet {
         let mobility = p.inv_mass + q.inv_mass;
         let omega2 = k * mobility;
         let rate = 3.0 * c * mobility;
+        if self.has_implicit_dashpots() {
+            // dome-contact's `DampingBlock`: the springs' limit holds.
+            return (2.0 / omega2.sqrt(), false);
+        }
         let zeta = rate / (2.0 * omega2.sqrt());
         let limit = 2.0 / omega2.sqrt() * ((1.0 + zeta * zeta).sqrt() - zeta);
         (limit, rate > 0.0 && 2.0 / rate < 2.0 / omega2.sqrt())
@@ -541,6 +599,14 @@ impl ForceHook for BondSet {
         }
     }
 
+    fn implicit_dashpots(&self) -> bool {
+        self.has_implicit_dashpots()
+    }
+
+    fn damping(&self) -> Option<&[DampingBlock]> {
+        self.has_implicit_dashpots().then_some(&self.damping[..])
+    }
+
     fn add_stiffness(&self, view: &EngineView<'_>, omega2: &mut [f64], damping_rate: &mut [f64]) {
         let (bodies, mass) = (view.bodies, view.mass);
         // Gershgorin, as the engine does for contacts.
@@ -593,7 +659,7 @@ impl ForceHook for BondSet {
             .iter()
             .zip(&self.applied)
             .map(|(b, a)| (b.i as usize, b.j as usize, a));
-        let viscous = self.viscous.iter().map(|(i, j, a)| (*i, *j, a));
+        let viscous = self.viscous.iter().map(|(i, j, a, _)| (*i, *j, a));
         for (i, j, a) in bonded.chain(viscous) {
             if let Some(s) = stress.get_mut(i) {
                 add(s, a.arm_i, a.force);

@@ -5,7 +5,7 @@
 //! above it the step is refused up front, and run anyway it blows up.
 #![allow(clippy::unwrap_used)]
 
-use dome_bond::{BondError, BondLaw, BondSet, Reforming, Rheology};
+use dome_bond::{BondError, BondLaw, BondSet, DashpotScheme, Reforming, Rheology};
 use dome_contact::glam::DVec2;
 use dome_contact::{
     ContactError, ContactLaw, ContactModel, Engine, EngineConfig, ParticleSpec, StepError, TimeStep,
@@ -26,19 +26,7 @@ fn mass() -> f64 {
 /// so that they slide without turning: the bond carries `F` at the speed
 /// `2v` with `F = τ_max A + c 2v`.
 fn sliding_pair(law: BondLaw, time_step: TimeStep, force: f64) -> (Engine, BondSet) {
-    let config = EngineConfig {
-        gravity: DVec2::ZERO,
-        local_damping: 0.0,
-        time_step,
-        ..EngineConfig::default()
-    };
-    // A soft contact law: the bond, not the contact, sets the step.
-    let contact = ContactLaw {
-        normal_stiffness: 1.0,
-        shear_stiffness: 1.0,
-        ..ContactLaw::default()
-    };
-    let mut engine = Engine::new(config, ContactModel::uniform(contact).unwrap()).unwrap();
+    let mut engine = free_engine(time_step);
     for (x, sign) in [(0.0, -1.0), (2.0 * R, 1.0)] {
         let i = engine
             .add_particle(ParticleSpec::new(DVec2::new(x, 0.0), R, DENSITY))
@@ -55,6 +43,23 @@ fn sliding_pair(law: BondLaw, time_step: TimeStep, force: f64) -> (Engine, BondS
     let mut bonds = BondSet::new(law, 1.0, 0, Reforming::NEVER).unwrap();
     bonds.bond_neighbours(&mut engine, 0.0).unwrap();
     (engine, bonds)
+}
+
+/// An engine without gravity or damping, with a contact law soft enough
+/// that the bonds, not the contacts, set the step.
+fn free_engine(time_step: TimeStep) -> Engine {
+    let config = EngineConfig {
+        gravity: DVec2::ZERO,
+        local_damping: 0.0,
+        time_step,
+        ..EngineConfig::default()
+    };
+    let contact = ContactLaw {
+        normal_stiffness: 1.0,
+        shear_stiffness: 1.0,
+        ..ContactLaw::default()
+    };
+    Engine::new(config, ContactModel::uniform(contact).unwrap()).unwrap()
 }
 
 fn law(rheology: Rheology, shear_stiffness: f64) -> BondLaw {
@@ -233,4 +238,107 @@ fn a_fractional_step_counts_the_bonds() {
         .unwrap();
     let boundary = mass() / (3.0 * ETA * 2.0 * R / L0);
     assert!(dt <= 0.9 * boundary * 1.0001, "{dt} vs {boundary}");
+}
+
+/// The rate mode with implicit dashpots, on the same sliding pair.
+fn implicit(law: BondLaw, time_step: TimeStep, force: f64) -> (Engine, BondSet) {
+    let (engine, bonds) = sliding_pair(law, time_step, force);
+    (engine, bonds.with_dashpots(DashpotScheme::Implicit))
+}
+
+#[test]
+fn implicit_dashpots_hold_far_past_the_explicit_boundary() {
+    let area = 2.0 * R;
+    let c = ETA * area / L0;
+    let boundary = mass() / (3.0 * c);
+    let rate = Rheology::Rate { viscosity: ETA };
+    let force = 1.2 * TAU * area;
+    // Springs soft enough that the explicit dashpot, not they, set the step:
+    // their own limit is some 300 times the dashpot's.
+    let soft = TAU / (1e-2 * R);
+    let (engine, bonds) = implicit(law(rate, soft), TimeStep::Unchecked(boundary), force);
+    let (p, q) = (
+        &engine.particles().bodies()[0],
+        &engine.particles().bodies()[1],
+    );
+    let (critical, dashpot_limited) = bonds.pair_critical_step(p, q);
+    assert!(!dashpot_limited);
+    // The springs' 2/ω, the shear spring on the bond point (mobility 6/m).
+    let omega = (3.0 * soft * area * 2.0 / mass()).sqrt();
+    assert!((critical * omega / 2.0 - 1.0).abs() < 1e-9, "{critical}");
+    assert!(critical > 100.0 * boundary, "{critical} vs {boundary}");
+
+    // At 100 times the explicit boundary: accepted, and the slide runs at
+    // the analytic Bingham speed.
+    let dt = 100.0 * boundary;
+    let (mut engine, mut bonds) = implicit(law(rate, soft), TimeStep::Fixed(dt), force);
+    bonds
+        .check_time_step(engine.particles().bodies(), dt)
+        .unwrap();
+    let speed = slide(&mut engine, &mut bonds, 3000).unwrap();
+    let expected = (force - TAU * area) / c;
+    assert!(
+        (speed / expected - 1.0).abs() < 0.01,
+        "{speed} vs {expected}"
+    );
+
+    // Where the springs set the step (stiff springs, a weak dashpot), the
+    // implicit dashpot does not save a step past theirs: refused up front
+    // as a stiff bond, and run anyway it blows up.
+    let weak = Rheology::Rate { viscosity: 1e6 };
+    let stiff = TAU / (1e-4 * R);
+    let (engine, bonds) = implicit(law(weak, stiff), TimeStep::Unchecked(boundary), force);
+    let (p, q) = (
+        &engine.particles().bodies()[0],
+        &engine.particles().bodies()[1],
+    );
+    let (critical, _) = bonds.pair_critical_step(p, q);
+    match bonds.check_time_step(engine.particles().bodies(), 1.1 * critical) {
+        Err(BondError::StiffBond { time_step, .. }) => assert_eq!(time_step, 1.1 * critical),
+        other => panic!("expected StiffBond, got {other:?}"),
+    }
+    let (mut engine, mut bonds) =
+        implicit(law(weak, stiff), TimeStep::Unchecked(3.0 * critical), force);
+    past_the_boundary(&mut engine, &mut bonds);
+}
+
+/// Two free disks a small gap apart (inside the viscous element's reach,
+/// no bond, no contact) closing at a speed: the implicit dashpot takes the
+/// step as backward Euler does, `u' = u / (1 + 2cΔt/m)`, without the
+/// overshoot `u' = (1 − 2cΔt/m) u` of the explicit one, here 50 times the
+/// explicit boundary.
+#[test]
+fn one_implicit_dashpot_is_backward_euler() {
+    let area = 2.0 * R;
+    let c = ETA * area / L0;
+    let a = 50.0;
+    let dt = a * mass() / c;
+    let rate = Rheology::Rate { viscosity: ETA };
+    let mut engine = free_engine(TimeStep::Unchecked(dt));
+    let gap = 0.05 * R;
+    let u0 = 1e-6;
+    for (x, v) in [(0.0, 0.5 * u0), (2.0 * R + gap, -0.5 * u0)] {
+        let mut spec = ParticleSpec::new(DVec2::new(x, 0.0), R, DENSITY);
+        spec.velocity = DVec2::new(v, 0.0);
+        engine.add_particle(spec).unwrap();
+    }
+    let mut bonds = BondSet::new(law(rate, 1e3), 1.0, 0, Reforming::NEVER)
+        .unwrap()
+        .with_dashpots(DashpotScheme::Implicit);
+    let closing = |e: &Engine| {
+        let b = e.particles().bodies();
+        b[0].velocity.x - b[1].velocity.x
+    };
+    // The first kick is a half step; compare the second and third.
+    engine.step_with(&mut bonds).unwrap();
+    for _ in 0..2 {
+        let before = closing(&engine);
+        engine.step_with(&mut bonds).unwrap();
+        let ratio = closing(&engine) / before;
+        let backward_euler = 1.0 / (1.0 + 2.0 * a);
+        assert!(
+            (ratio / backward_euler - 1.0).abs() < 1e-9,
+            "{ratio} vs {backward_euler}"
+        );
+    }
 }

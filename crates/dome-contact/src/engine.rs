@@ -305,6 +305,111 @@ pub trait ForceHook {
     fn add_stress(&self, stress: &mut [[[f64; 2]; 2]]) {
         let _ = stress;
     }
+
+    /// Whether this hook's dashpots are integrated implicitly
+    /// ([`ForceHook::damping`]): the critical step then leaves
+    /// [`ForceHook::add_stiffness`]'s damping rate out.
+    fn implicit_dashpots(&self) -> bool {
+        false
+    }
+
+    /// The damping ([`DampingBlock`]) of the dashpots whose forces the last
+    /// [`ForceHook::add_forces`] added, one block per particle, if they are
+    /// to be integrated implicitly: the engine then kicks the whole force
+    /// on a particle with a non-zero block with `(M + 2 Δt D)⁻¹` instead of
+    /// `M⁻¹`. `None` (the default): explicitly.
+    fn damping(&self) -> Option<&[DampingBlock]> {
+        None
+    }
+}
+
+/// One particle's block of a dashpot network's damping matrix `D`, in its
+/// velocity `(vx, vy, ω)`: `Σ c Gᵀ G` over its dashpots, for isotropic
+/// dashpots of coefficient `c` on the slip velocity `w = v + ω ℓ + …`
+/// (`G = [I | ℓ]`, `ℓ` the lever, [`DampingBlock::add`]), so that
+/// `D = [[Σc I, Σcℓ], [Σcℓᵀ, Σc|ℓ|²]]`.
+///
+/// Explicitly, the dashpots of a network with damping matrix `C` are
+/// stable only for `Δt` below about `m/c`. The engine instead kicks a
+/// particle with dashpots by `(M + 2Δt D)⁻¹ F`, `F` its whole force and
+/// `D` its block of `C`: leapfrog with the mass matrix `M + 2Δt D`, an
+/// inertia added along the dashpots in proportion to `c Δt`. Why it is
+/// stable: the dashpots alone iterate by `I − Δt (M + 2Δt D)⁻¹ C`, whose
+/// eigenvalues lie in `(0, 1]` for any step because `C ≤ 2D` for any such
+/// network (for one dashpot, `2(GᵢᵀGᵢ + GⱼᵀGⱼ) − (Gᵢ + Gⱼ)ᵀ(Gᵢ + Gⱼ) =
+/// (Gᵢ − Gⱼ)ᵀ(Gᵢ − Gⱼ)`): velocity differences decay without overshoot, and
+/// for two disks joined by one dashpot the step is backward Euler's. With
+/// a spring `k` beside the dashpot, two disks are stable for
+/// `Δt² ω² < 4 (1 + cΔt/m)` (ω² = 2k/m), never less than the spring's own
+/// `2/ω`, so the engine's critical step leaves such dashpots out; that
+/// bound is exact for a pair, not proven for a network (a run past it is
+/// caught as a blow-up). What it costs: where `cΔt/m` is not small, the
+/// particle's response along its dashpots is slower than its mass alone
+/// would give (a mass scaling there of `1 + 2cΔt/m`); a steady state,
+/// where the forces balance, is the explicit one. Kicking only the dashpot
+/// force with `(M + 2Δt D)⁻¹` and the rest with `M⁻¹` is not stable: with
+/// a spring beside the dashpot, two disks blew up at 30 times the
+/// explicit bound.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DampingBlock {
+    /// `Σ c` (N s/m): the translational block is `Σc I`.
+    pub c: f64,
+    /// `Σ c ℓ` (N s): translation against spin.
+    pub lever: DVec2,
+    /// `Σ c |ℓ|²` (N m s): spin.
+    pub lever2: f64,
+}
+
+impl DampingBlock {
+    /// Add a dashpot of coefficient `c` (N s/m, ≥ 0) acting on the slip
+    /// velocity `v + ω ℓ` of this particle (plus the other end's terms),
+    /// `lever` = `ℓ` (m): for a dashpot at a contact point, the tangent
+    /// times the lever arm, signed as the slip velocity sees the spin.
+    pub fn add(&mut self, c: f64, lever: DVec2) {
+        self.c += c;
+        self.lever += c * lever;
+        self.lever2 += c * lever.length_squared();
+    }
+
+    /// The accelerations `(M + 2h D)⁻¹ F` for a particle of inverse mass
+    /// `inv_mass` (1/kg) and inverse moment of inertia `inv_inertia`
+    /// (1/(kg m²)), given `M⁻¹ F` as `accel` (m/s²) and `spin` (1/s²), `h`
+    /// the kick (s): `(I + 2h M⁻¹ D) a = M⁻¹ F` solved by eliminating the
+    /// translation, so that a particle of infinite mass (inverse 0) keeps
+    /// its acceleration.
+    ///
+    /// ```
+    /// use dome_contact::{glam::DVec2, DampingBlock};
+    /// // Two dashpots on a 2 kg disk (moment of inertia 1 kg m²), kicked
+    /// // for 0.1 s.
+    /// let mut block = DampingBlock::default();
+    /// block.add(10.0, DVec2::new(0.0, 0.5));
+    /// block.add(4.0, DVec2::new(-0.3, 0.2));
+    /// let (f, t) = (DVec2::new(3.0, -4.0), 0.7);
+    /// let (a, w) = block.kick_accelerations(f / 2.0, t / 1.0, 0.5, 1.0, 0.1);
+    /// // (M + 2h D)(a, w) gives back the force and torque.
+    /// let h2 = 2.0 * 0.1;
+    /// let back = 2.0 * a + h2 * (block.c * a + block.lever * w);
+    /// let back_t = 1.0 * w + h2 * (block.lever.dot(a) + block.lever2 * w);
+    /// assert!((back - f).length() < 1e-12 && (back_t - t).abs() < 1e-12);
+    /// ```
+    #[inline]
+    pub fn kick_accelerations(
+        &self,
+        accel: DVec2,
+        spin: f64,
+        inv_mass: f64,
+        inv_inertia: f64,
+        h: f64,
+    ) -> (DVec2, f64) {
+        let (tm, ti) = (2.0 * h * inv_mass, 2.0 * h * inv_inertia);
+        // Translation rows: α a + tm ℓ w = accel, α = 1 + tm Σc.
+        let inv_alpha = 1.0 / (1.0 + tm * self.c);
+        // Spin row: ti ℓ·a + (1 + ti Σc|ℓ|²) w = spin; a eliminated.
+        let schur = 1.0 + ti * (self.lever2 - tm * self.lever.length_squared() * inv_alpha);
+        let w = (spin - ti * self.lever.dot(accel) * inv_alpha) / schur;
+        ((accel - tm * w * self.lever) * inv_alpha, w)
+    }
 }
 
 /// No extra forces.
@@ -648,7 +753,7 @@ impl Engine {
         }
         let i = self.particles.push(&spec, self.config.thickness);
         if let Some(dt) = self.dt {
-            let critical = self.lone_critical_step(i, 0.0, 0.0);
+            let critical = self.lone_critical_step(i, 0.0, 0.0, false);
             if !matches!(self.config.time_step, TimeStep::Unchecked(_))
                 && dt > self.config.max_step_fraction * critical
             {
@@ -861,7 +966,7 @@ impl Engine {
         let old = std::mem::replace(&mut self.particles.body[i].material, material);
         self.pair_list_version += 1;
         if let Some(dt) = self.dt {
-            let critical = self.lone_critical_step(i, 0.0, 0.0);
+            let critical = self.lone_critical_step(i, 0.0, 0.0, false);
             if !matches!(self.config.time_step, TimeStep::Unchecked(_))
                 && dt > self.config.max_step_fraction * critical
             {
@@ -929,7 +1034,9 @@ impl Engine {
     }
 
     /// [`Engine::critical_time_step`] with the springs and dashpots of a
-    /// force hook added ([`ForceHook::add_stiffness`]).
+    /// force hook added ([`ForceHook::add_stiffness`]); a hook's dashpots
+    /// are left out when it integrates them implicitly
+    /// ([`ForceHook::implicit_dashpots`], [`DampingBlock`]).
     pub fn critical_time_step_with<H: ForceHook>(&mut self, hook: &H) -> f64 {
         self.ensure_neighbours();
         let n = self.particles.len();
@@ -986,13 +1093,19 @@ impl Engine {
             };
             hook.add_stiffness(&view, &mut hook_omega2, &mut hook_rate);
         }
+        let implicit = H::ADDS_FORCES && hook.implicit_dashpots();
         (0..n)
             .map(|i| {
                 if touched[i] {
                     let w2 = omega2[i] + hook_omega2[i];
-                    step_limit(w2, zeta[i].max(hook_rate[i] / (2.0 * w2.sqrt())))
+                    if implicit {
+                        // See `DampingBlock`: the springs' limit holds.
+                        step_limit(w2, zeta[i])
+                    } else {
+                        step_limit(w2, zeta[i].max(hook_rate[i] / (2.0 * w2.sqrt())))
+                    }
                 } else {
-                    self.lone_critical_step(i, hook_omega2[i], hook_rate[i])
+                    self.lone_critical_step(i, hook_omega2[i], hook_rate[i], implicit)
                 }
             })
             .fold(f64::INFINITY, f64::min)
@@ -1000,8 +1113,9 @@ impl Engine {
 
     /// Critical step of particle `i` as if it touched one twin of itself
     /// with the stiffest law its material has, besides the hook's springs
-    /// (`omega2`, 1/s²) and dashpots (`rate`, Σ c/m in 1/s).
-    fn lone_critical_step(&self, i: usize, omega2: f64, rate: f64) -> f64 {
+    /// (`omega2`, 1/s²) and dashpots (`rate`, Σ c/m in 1/s; left out if
+    /// `implicit`).
+    fn lone_critical_step(&self, i: usize, omega2: f64, rate: f64, implicit: bool) -> f64 {
         let m = self.particles.mass[i];
         let mat = self.particles.body[i].material as usize;
         (0..self.model.materials())
@@ -1009,11 +1123,12 @@ impl Engine {
                 let law = self.model.law(mat, o);
                 let k = law.normal_stiffness.max(3.0 * law.shear_stiffness);
                 let w2 = 2.0 * k / m + omega2;
-                step_limit(
-                    w2,
-                    law.normal_damping_ratio(0.5 * m)
-                        .max(rate / (2.0 * w2.sqrt())),
-                )
+                let zeta = law.normal_damping_ratio(0.5 * m);
+                if implicit {
+                    step_limit(w2, zeta)
+                } else {
+                    step_limit(w2, zeta.max(rate / (2.0 * w2.sqrt())))
+                }
             })
             .fold(f64::INFINITY, f64::min)
     }
@@ -1171,10 +1286,13 @@ impl Engine {
         // The first kick is a half kick: the velocities a scene starts from
         // are those of t = 0, not of −Δt/2 (as in velocity Verlet).
         let kick = if self.steps == 0 { 0.5 * dt } else { dt };
+        // A hook's implicit dashpots, one block per particle (else none).
+        let n = self.particles.len();
+        let damping = hook.damping().filter(|d| d.len() == n).unwrap_or(&[]);
         let pass = if self.particles.sleeping() > 0 {
-            self.sum_and_integrate::<true>(dt, kick, H::ADDS_FORCES)
+            self.sum_and_integrate::<true>(dt, kick, H::ADDS_FORCES, damping)
         } else {
-            self.sum_and_integrate::<false>(dt, kick, H::ADDS_FORCES)
+            self.sum_and_integrate::<false>(dt, kick, H::ADDS_FORCES, damping)
         };
         let (drift_max, finite) = (pass.drift, pass.finite);
         info.max_overlap_ratio = info.max_overlap_ratio.max(pass.wall_overlap_ratio);
@@ -1443,6 +1561,7 @@ impl Engine {
         dt: f64,
         kick: f64,
         with_extra: bool,
+        damping: &[DampingBlock],
     ) -> PassResult {
         let gravity = self.config.gravity;
         let alpha = self.config.local_damping;
@@ -1458,6 +1577,7 @@ impl Engine {
             .map(|&p| list.wall_start[p as usize])
             .collect();
         let (extra_f, extra_t) = (&self.extra_force[..], &self.extra_torque[..]);
+        let with_damping = !damping.is_empty();
         let Particles {
             body,
             rotation,
@@ -1535,6 +1655,16 @@ impl Engine {
                     // of the force, α|F|sign(v), is α|a|sign(v) times m.
                     let mut accel = gravity + body.inv_mass * sum;
                     let mut spin_accel = ii * moment;
+                    if with_damping && damping[i].c > 0.0 {
+                        // The whole force kicked with (M + 2Δt D)⁻¹.
+                        (accel, spin_accel) = damping[i].kick_accelerations(
+                            accel,
+                            spin_accel,
+                            body.inv_mass,
+                            ii,
+                            kick,
+                        );
+                    }
                     if alpha > 0.0 {
                         accel = local_damping(accel, body.velocity, alpha);
                         spin_accel -= alpha * spin_accel.abs() * sign0(body.angular_velocity);

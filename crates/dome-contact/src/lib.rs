@@ -55,8 +55,8 @@ mod space;
 mod wall;
 
 pub use engine::{
-    BlowUpLimits, ContactHistory, ContactPoint, Engine, EngineConfig, EngineStats, EngineView,
-    ForceHook, SleepRule, StepError, StepInfo, TimeStep,
+    BlowUpLimits, ContactHistory, ContactPoint, DampingBlock, Engine, EngineConfig, EngineStats,
+    EngineView, ForceHook, SleepRule, StepError, StepInfo, TimeStep,
 };
 pub use error::{BlowUp, BlowUpQuantity, ContactError};
 pub use glam;

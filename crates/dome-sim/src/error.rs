@@ -19,6 +19,16 @@ pub enum SceneError {
         /// What is allowed.
         allowed: &'static str,
     },
+    /// A choice that the rest of the scene rules out.
+    #[error("{field} = {value:?} is invalid: {reason}")]
+    Conflict {
+        /// The field, as a path in the scene.
+        field: &'static str,
+        /// The choice given.
+        value: &'static str,
+        /// What rules it out.
+        reason: &'static str,
+    },
     /// The flow history is invalid.
     #[error("feeding: {0}")]
     Feeding(String),

@@ -44,6 +44,6 @@ pub use error::{SceneError, SimError};
 pub use glam;
 pub use scene::{
     Bonds, Geometry, Material, Materials, Mixing, ParticleSizes, PhaseSettings, QuasiStatic,
-    Region, RegionMaterial, RunSettings, Scene, Sleep, StrengthChange, StressReading,
+    Region, RegionMaterial, RunSettings, Scene, Sleep, StepControl, StrengthChange, StressReading,
 };
 pub use sim::{Record, Simulation, CORE, ROCK, TALUS};

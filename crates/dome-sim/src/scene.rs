@@ -1,6 +1,6 @@
 //! The scene: everything a run needs, as TOML (unknown fields refused).
 
-use dome_bond::Rheology;
+use dome_bond::{DashpotScheme, Rheology};
 use dome_conduit::FlowHistory;
 use serde::{Deserialize, Serialize};
 
@@ -215,6 +215,13 @@ pub struct Bonds {
     /// (dimensionless, in [0, reach_ratio]); default: the reach.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub form_gap_ratio: Option<f64>,
+    /// How the rate mode's viscous element is integrated: `"explicit"`
+    /// (the default: its bound `η Δt < m L₀ / (3A)` may set the step) or
+    /// `"implicit"` (stable at any `η Δt`: the step is the springs', at the
+    /// price of an inertia `2cΔt` added along the dashpots; see
+    /// docs/speed-accuracy.md).
+    #[serde(default, skip_serializing_if = "is_explicit")]
+    pub dashpots: DashpotScheme,
     /// Changes of the strength given to magma injected after a trigger
     /// (the Pelean experiment: 40 MPa once R_2D reaches 105 m). Triggers are
     /// checked at output times.
@@ -309,6 +316,27 @@ pub enum StressReading {
     UnitThickness,
 }
 
+/// How the time step follows the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepControl {
+    /// The fraction of the first step's critical step, kept: a growing dome
+    /// gains contacts, bonds and stiffer talus, and its critical step
+    /// shrinks (to about half in the quick scene); the run stops with
+    /// `UnstableTimeStep` once the step passes the current estimate.
+    #[default]
+    Fixed,
+    /// At every phase check the step is set again to the fraction of the
+    /// current critical step (down as the dome stiffens, up if it softens).
+    Adaptive,
+}
+
+impl StepControl {
+    fn is_fixed(&self) -> bool {
+        *self == StepControl::Fixed
+    }
+}
+
 /// Duration, step, acceleration and outputs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -317,6 +345,10 @@ pub struct RunSettings {
     pub duration: f64,
     /// Time step as a fraction of the critical step (bonds included).
     pub time_step_fraction: f64,
+    /// Whether the step is kept or follows the critical step as the dome
+    /// grows (`"fixed"`, the default, or `"adaptive"`).
+    #[serde(default, skip_serializing_if = "StepControl::is_fixed")]
+    pub time_step_control: StepControl,
     /// PFC local damping coefficient.
     pub local_damping: f64,
     /// Inertial mass over true mass (≥ 1). Gravity is divided by it, so
@@ -795,6 +827,15 @@ impl Scene {
                     "1 with the paper's rheology (Eq. 5 ties its viscosity to the step); use rate",
             });
         }
+        if r.time_step_control == StepControl::Adaptive
+            && matches!(self.bonds.rheology, Rheology::Paper)
+        {
+            return Err(SceneError::Conflict {
+                field: "run.time_step_control",
+                value: "adaptive",
+                reason: "the paper's rheology ties its viscosity to the step (Eq. 5); use fixed, or rate",
+            });
+        }
         let k = r.skin_ratio;
         if !(k.is_finite() && k > 0.0 && k <= 5.0) {
             return Err(SceneError::InvalidValue {
@@ -830,6 +871,10 @@ impl Scene {
 
 fn one() -> f64 {
     1.0
+}
+
+fn is_explicit(scheme: &DashpotScheme) -> bool {
+    *scheme == DashpotScheme::Explicit
 }
 
 fn default_skin() -> f64 {

@@ -10,13 +10,13 @@ use dome_phase::{max_compressive_stress, PhaseRule, PressureMean};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
-use crate::scene::{Mixing, RegionMaterial, Scene, StressReading};
+use crate::scene::{Mixing, RegionMaterial, Scene, StepControl, StressReading};
 
 /// First bytes of a checkpoint.
 const CHECKPOINT_MAGIC: &[u8; 8] = b"DOMESIM\0";
 /// Checkpoint format; bumped when the state's layout changes (4: the
-/// engine settings gained `period_x`).
-const CHECKPOINT_VERSION: u32 = 4;
+/// engine settings gained `period_x`; 5: the bond set its dashpot scheme).
+const CHECKPOINT_VERSION: u32 = 5;
 
 /// Material indices in the engine.
 pub const CORE: u16 = 0;
@@ -192,7 +192,8 @@ impl Simulation {
                 interval: 10,
                 max_gap_ratio: scene.bonds.form_gap(),
             },
-        )?;
+        )?
+        .with_dashpots(scene.bonds.dashpots);
         let mut sim = Self {
             rule: PhaseRule::new(scene.solidus_pressure()?)
                 .map_err(|e| SimError::Phase(e.to_string()))?,
@@ -229,11 +230,23 @@ impl Simulation {
     /// contacts; a growing dome gains contacts and bonds, and the critical
     /// step shrinks (to about half in the quick scene). Past the current
     /// estimate the run stops with the typed error, before it blows up.
+    ///
+    /// With [`StepControl::Adaptive`] the step is set again instead, to the
+    /// scene's fraction of the current estimate.
     fn check_step(&mut self) -> Result<(), SimError> {
         let Some(dt) = self.engine.time_step() else {
             return Ok(());
         };
         let critical = self.engine.critical_time_step_with(&self.bonds);
+        if self.scene.run.time_step_control == StepControl::Adaptive {
+            let fraction = self.scene.run.time_step_fraction;
+            // The step is resolved from this estimate, not a new one: the
+            // same bits on resume.
+            self.engine
+                .set_time_step(TimeStep::Fixed(fraction * critical))?;
+            self.engine.resolve_time_step_with(&self.bonds)?;
+            return Ok(());
+        }
         let max_fraction = self.engine.config().max_step_fraction;
         if dt > max_fraction * critical {
             return Err(SimError::Contact(

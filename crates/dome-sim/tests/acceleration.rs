@@ -307,3 +307,97 @@ fn coarser_disks_take_fewer_steps_and_keep_the_erupted_volume() {
         approx::assert_relative_eq!(r.erupted_volume, r.history_volume, max_relative = 0.02);
     }
 }
+
+#[test]
+fn an_adaptive_step_follows_the_growing_domes_critical_step() {
+    // At 0.9 of the first step's critical step the growing dome's own falls
+    // below the step and the run stops (the test above, at 1.0); following
+    // the estimate at every phase check, it runs.
+    let mut scene = quick(1.0);
+    scene.run.time_step_fraction = 0.9;
+    scene.set("run.time_step_control", "adaptive").unwrap();
+    let mut sim = Simulation::new(scene).unwrap();
+    sim.run_until(1.0, |_, _| true).unwrap();
+    let first = sim.engine().time_step().unwrap();
+    sim.run_until(1800.0, |_, _| true).unwrap();
+    let last = sim.engine().time_step().unwrap();
+    // Measured: the step fell to 0.60 of the first, and stood at 0.92 of
+    // the current estimate at the end (the estimate of the last check, 50
+    // steps before).
+    assert!(last < 0.8 * first, "{last} against {first}");
+    let mut engine = sim.engine().clone();
+    let critical = engine.critical_time_step_with(sim.bonds());
+    assert!(
+        (last / critical - 0.9).abs() < 0.05,
+        "step {last}, critical {critical}"
+    );
+    let r = sim.records().last().unwrap();
+    approx::assert_relative_eq!(r.erupted_volume, r.history_volume, max_relative = 0.02);
+}
+
+#[test]
+fn the_adaptive_step_is_refused_with_the_papers_rheology() {
+    let mut scene = Scene::builtin("fig10_tau0.6").unwrap();
+    scene.set("bonds.rheology", "\"paper\"").unwrap();
+    let err = scene.set("run.time_step_control", "adaptive").unwrap_err();
+    assert!(
+        matches!(
+            err,
+            SceneError::Conflict {
+                field: "run.time_step_control",
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn implicit_dashpots_take_the_springs_step_and_keep_the_dome() {
+    // The quick scene at η = 10⁷ Pa s, where the explicit dashpot halves
+    // the step: implicit dashpots with the adaptive step at 0.8 against the
+    // explicit scheme at the scene's fixed 0.5. Three seeds each, bounded
+    // as the sleeping test is (three standard errors of the difference of
+    // the means, 13 %). Measured: 2.00 times fewer steps, 1.74 times less
+    // wall time (release build, one thread); H -5.1 %, R_2D +1.1 %.
+    let seeds = [0, 1, 2];
+    let runs = |implicit: bool| -> Vec<Simulation> {
+        seeds
+            .iter()
+            .map(|&k| {
+                let mut scene = quick(1.0);
+                scene.particles.seed += k;
+                scene.set("bonds.rheology.rate.viscosity", "1e7").unwrap();
+                if implicit {
+                    scene.set("bonds.dashpots", "implicit").unwrap();
+                    scene.set("run.time_step_control", "adaptive").unwrap();
+                    scene.run.time_step_fraction = 0.8;
+                }
+                run(scene, 1800.0).unwrap()
+            })
+            .collect()
+    };
+    let explicit = runs(false);
+    let implicit = runs(true);
+    let steps = |runs: &[Simulation]| runs.iter().map(|s| s.engine().steps()).sum::<u64>() as f64;
+    let fewer = steps(&explicit) / steps(&implicit);
+    assert!(fewer > 1.7, "{fewer} times fewer steps");
+    let last = |sim: &Simulation| *sim.records().last().unwrap();
+    let mean = |runs: &[Simulation], f: fn(&Record) -> f64| {
+        runs.iter().map(|sim| f(&last(sim))).sum::<f64>() / runs.len() as f64
+    };
+    for (what, f) in [
+        ("H", (|r: &Record| r.height) as fn(&Record) -> f64),
+        ("R_2D", |r: &Record| r.radius_2d),
+    ] {
+        let (x, reference) = (mean(&implicit, f), mean(&explicit, f));
+        assert!(
+            (x / reference - 1.0).abs() < 0.13,
+            "{what}: {x:.2} m implicit, {reference:.2} m explicit"
+        );
+    }
+    for sim in &implicit {
+        let r = last(sim);
+        approx::assert_relative_eq!(r.erupted_volume, r.history_volume, max_relative = 0.02);
+    }
+}

@@ -72,6 +72,20 @@ fn resume_matches(make: fn() -> Simulation, tag: &str) {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The quick dome with implicit dashpots and the adaptive step: the step
+/// in use and the dashpot scheme are state.
+fn quick_implicit_adaptive() -> Simulation {
+    let mut scene = Scene::builtin("quick").unwrap();
+    scene.set("bonds.dashpots", "implicit").unwrap();
+    scene.set("run.time_step_control", "adaptive").unwrap();
+    Simulation::new(scene).unwrap()
+}
+
+#[test]
+fn a_resumed_run_with_implicit_dashpots_and_an_adaptive_step_is_bit_identical() {
+    resume_matches(quick_implicit_adaptive, "implicit");
+}
+
 #[test]
 fn a_resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     resume_matches(quick, "plain");

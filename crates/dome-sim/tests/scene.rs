@@ -2,6 +2,7 @@
 //! never panics.
 #![allow(clippy::unwrap_used)]
 
+use dome_sim::bond::DashpotScheme;
 use dome_sim::{Scene, SceneError};
 use proptest::prelude::*;
 
@@ -256,6 +257,16 @@ fn the_bonds_tensile_ratio_and_forming_gap_reach_the_bonds() {
         field_of(s.set(key, value).unwrap_err())
     };
     assert_eq!(field("bonds.tensile_ratio", "0"), "bonds.tensile_ratio");
+    // The dashpot scheme reaches the bond set; an unknown one is refused.
+    let mut implicit = Scene::builtin("quick").unwrap();
+    assert_eq!(implicit.bonds.dashpots, DashpotScheme::Explicit);
+    implicit.set("bonds.dashpots", "implicit").unwrap();
+    let sim = dome_sim::Simulation::new(implicit).unwrap();
+    assert_eq!(sim.bonds().dashpots(), DashpotScheme::Implicit);
+    assert!(Scene::builtin("quick")
+        .unwrap()
+        .set("bonds.dashpots", "sideways")
+        .is_err());
     assert_eq!(field("bonds.form_gap_ratio", "0.5"), "bonds.form_gap_ratio");
     assert_eq!(
         field("bonds.form_gap_ratio", "-0.1"),
