@@ -237,16 +237,15 @@ impl Simulation {
         let Some(dt) = self.engine.time_step() else {
             return Ok(());
         };
-        let critical = self.engine.critical_time_step_with(&self.bonds);
         if self.scene.run.time_step_control == StepControl::Adaptive {
+            // Resolved now, from the present state (one estimate), rather
+            // than at the next step after whatever this check changes.
             let fraction = self.scene.run.time_step_fraction;
-            // The step is resolved from this estimate, not a new one: the
-            // same bits on resume.
-            self.engine
-                .set_time_step(TimeStep::Fixed(fraction * critical))?;
+            self.engine.set_time_step(TimeStep::Fraction(fraction))?;
             self.engine.resolve_time_step_with(&self.bonds)?;
             return Ok(());
         }
+        let critical = self.engine.critical_time_step_with(&self.bonds);
         let max_fraction = self.engine.config().max_step_fraction;
         if dt > max_fraction * critical {
             return Err(SimError::Contact(
