@@ -348,8 +348,8 @@ pub trait ForceHook {
 /// would give (a mass scaling there of `1 + 2cΔt/m`); a steady state,
 /// where the forces balance, is the explicit one. Kicking only the dashpot
 /// force with `(M + 2Δt D)⁻¹` and the rest with `M⁻¹` is not stable: with
-/// a spring beside the dashpot, two disks blew up at 30 times the
-/// explicit bound.
+/// a spring beside the dashpot, two disks oscillated with a growing
+/// amplitude at 30 times the explicit bound and blew up at 100 times it.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DampingBlock {
     /// `Σ c` (N s/m): the translational block is `Σc I`.
