@@ -599,10 +599,6 @@ impl ForceHook for BondSet {
         }
     }
 
-    fn implicit_dashpots(&self) -> bool {
-        self.has_implicit_dashpots()
-    }
-
     fn damping(&self) -> Option<&[DampingBlock]> {
         self.has_implicit_dashpots().then_some(&self.damping[..])
     }

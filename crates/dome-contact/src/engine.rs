@@ -306,18 +306,13 @@ pub trait ForceHook {
         let _ = stress;
     }
 
-    /// Whether this hook's dashpots are integrated implicitly
-    /// ([`ForceHook::damping`]): the critical step then leaves
-    /// [`ForceHook::add_stiffness`]'s damping rate out.
-    fn implicit_dashpots(&self) -> bool {
-        false
-    }
-
     /// The damping ([`DampingBlock`]) of the dashpots whose forces the last
     /// [`ForceHook::add_forces`] added, one block per particle, if they are
     /// to be integrated implicitly: the engine then kicks the whole force
     /// on a particle with a non-zero block with `(M + 2 Δt D)⁻¹` instead of
-    /// `M⁻¹`. `None` (the default): explicitly.
+    /// `M⁻¹`, and the critical step leaves [`ForceHook::add_stiffness`]'s
+    /// damping rate out. `Some` (empty before the first step) for a hook
+    /// whose dashpots are implicit; `None` (the default): explicit.
     fn damping(&self) -> Option<&[DampingBlock]> {
         None
     }
@@ -1036,7 +1031,7 @@ impl Engine {
     /// [`Engine::critical_time_step`] with the springs and dashpots of a
     /// force hook added ([`ForceHook::add_stiffness`]); a hook's dashpots
     /// are left out when it integrates them implicitly
-    /// ([`ForceHook::implicit_dashpots`], [`DampingBlock`]).
+    /// ([`ForceHook::damping`], [`DampingBlock`]).
     pub fn critical_time_step_with<H: ForceHook>(&mut self, hook: &H) -> f64 {
         self.ensure_neighbours();
         let n = self.particles.len();
@@ -1093,7 +1088,7 @@ impl Engine {
             };
             hook.add_stiffness(&view, &mut hook_omega2, &mut hook_rate);
         }
-        let implicit = H::ADDS_FORCES && hook.implicit_dashpots();
+        let implicit = H::ADDS_FORCES && hook.damping().is_some();
         (0..n)
             .map(|i| {
                 if touched[i] {
