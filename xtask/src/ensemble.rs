@@ -26,9 +26,13 @@ pub struct Args {
     /// seed and the two after it.
     #[arg(long, value_delimiter = ',')]
     seeds: Vec<u64>,
-    /// Runs at once, each on one thread.
-    #[arg(long, default_value_t = 2)]
-    jobs: usize,
+    /// Runs at once, each on one thread; default all the seeds at once.
+    /// The system then shares the cores: three seeds on two cores take
+    /// about 1.5 runs' time, where two at a time take 2 (measured: 513
+    /// against 663 s for `shv_0.6_coarse`'s three seeds). The seeds' wall
+    /// times are then those of runs sharing a core.
+    #[arg(long)]
+    jobs: Option<usize>,
     /// Change a setting of the scene, by its path in the TOML form
     /// (repeatable), as `cargo xtask run --set`.
     #[arg(long = "set", value_name = "PATH=VALUE")]
@@ -215,15 +219,16 @@ pub fn run(args: &Args) -> Result<()> {
         }
         None => None,
     };
+    let jobs = args.jobs.unwrap_or(seeds.len());
     println!(
         "{}: {} seeds to {:.2} days, {} at once",
         scene.name,
         seeds.len(),
         scene.run.duration / DAY,
-        args.jobs
+        jobs
     );
     let started = Instant::now();
-    let members = crate::jobs::on_single_threads(args.jobs, seeds.len(), |k| {
+    let members = crate::jobs::on_single_threads(jobs, seeds.len(), |k| {
         let m = member(&scene, seeds[k], &out.join(format!("seed_{}", seeds[k])));
         println!(
             "  seed {:>4}: {:>8.1} s wall{}",
@@ -264,7 +269,7 @@ pub fn run(args: &Args) -> Result<()> {
         &scene,
         &members,
         wall,
-        args.jobs,
+        jobs,
         &at,
         &finished,
         reference.as_ref(),
