@@ -401,3 +401,93 @@ fn implicit_dashpots_take_the_springs_step_and_keep_the_dome() {
         approx::assert_relative_eq!(r.erupted_volume, r.history_volume, max_relative = 0.02);
     }
 }
+
+/// The mean H and R_2D (m) of a few seeds' last records.
+type Means = (f64, f64);
+
+/// Three seeds of the quick scene to 1,800 s with `change` applied.
+fn seed_means(change: &dyn Fn(&mut Scene)) -> Means {
+    let seeds = [0u64, 1, 2];
+    let lasts: Vec<Record> = seeds
+        .iter()
+        .map(|&k| {
+            let mut scene = quick(1.0);
+            scene.particles.seed += k;
+            change(&mut scene);
+            let sim = run(scene, 1800.0).unwrap();
+            let r = *sim.records().last().unwrap();
+            // Whatever the device, the history is what was erupted.
+            approx::assert_relative_eq!(r.erupted_volume, r.history_volume, max_relative = 0.02);
+            r
+        })
+        .collect();
+    let n = lasts.len() as f64;
+    (
+        lasts.iter().map(|r| r.height).sum::<f64>() / n,
+        lasts.iter().map(|r| r.radius_2d).sum::<f64>() / n,
+    )
+}
+
+/// Fails with the pairs (device, its H and R_2D means, the reference's)
+/// that differ by 13 % or more: three standard errors of the difference of
+/// two three-seed means at the quick dome's scatter, as the sleeping and
+/// implicit tests bound theirs.
+fn assert_within_the_noise(pairs: &[(&str, Means, Means)]) {
+    let mut failures = Vec::new();
+    for &(device, (h, r), (h_ref, r_ref)) in pairs {
+        for (what, x, x_ref) in [("H", h, h_ref), ("R_2D", r, r_ref)] {
+            let error = x / x_ref - 1.0;
+            eprintln!(
+                "{device}: {what} {x:.2} m against {x_ref:.2} m ({:+.1} %)",
+                100.0 * error
+            );
+            if error.abs() >= 0.13 {
+                failures.push(format!("{device}: {what} {:+.1} %", 100.0 * error));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
+fn conservative_mass(s: &mut Scene) {
+    s.run.mass_scaling = 6.25;
+}
+
+#[test]
+fn the_step_fraction_and_time_compression_keep_the_dome_of_their_reference() {
+    // Each device one notch from a more conservative reference: the step
+    // fraction from 0.25 to the scene's 0.5; time compression 2 at
+    // s = 6.25, the inertial number the scene ships. Measured: +3.4 % in
+    // H and -3.9 % in R_2D for the step, +7.8 % and -7.3 % for c = 2.
+    let shipped = seed_means(&|_| {});
+    let s_6_25 = seed_means(&conservative_mass);
+    let compressed = seed_means(&|s| {
+        conservative_mass(s);
+        s.run.time_compression = 2.0;
+    });
+    let quarter_step = seed_means(&|s| s.run.time_step_fraction = 0.25);
+    assert_within_the_noise(&[
+        (
+            "time-step fraction, 0.25 to the scene's 0.5",
+            shipped,
+            quarter_step,
+        ),
+        ("time compression 2 at s = 6.25", compressed, s_6_25),
+    ]);
+}
+
+/// The known gap: these two devices move the quick dome by more than its
+/// noise (measured: s = 25 against 6.25, H +15.5 % and R_2D -14.5 %, the
+/// steeper dome of docs/speed-accuracy.md; the talus at 1 GPa instead of
+/// 3, R_2D +14.0 %, where on SHV's coarse disks it held within 5 %).
+#[test]
+#[ignore = "known gap: mass scaling and softer talus move the quick dome past its noise (docs/speed-accuracy.md)"]
+fn mass_scaling_and_softer_talus_keep_the_dome_of_their_reference() {
+    let shipped = seed_means(&|_| {});
+    let s_6_25 = seed_means(&conservative_mass);
+    let soft_talus = seed_means(&|s| s.set("materials.talus.youngs_modulus", "1e9").unwrap());
+    assert_within_the_noise(&[
+        ("mass scaling, 6.25 to the scene's 25", shipped, s_6_25),
+        ("softer talus contacts, E 3 to 1 GPa", soft_talus, shipped),
+    ]);
+}
