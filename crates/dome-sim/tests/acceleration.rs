@@ -352,6 +352,18 @@ fn the_adaptive_step_is_refused_with_the_papers_rheology() {
     );
 }
 
+/// The quick scene's seeds 7, 8 and 9 run to 1,800 s with `change` applied.
+fn quick_seeds(change: &dyn Fn(&mut Scene)) -> Vec<Simulation> {
+    (0..3)
+        .map(|k| {
+            let mut scene = quick(1.0);
+            scene.particles.seed += k;
+            change(&mut scene);
+            run(scene, 1800.0).unwrap()
+        })
+        .collect()
+}
+
 #[test]
 fn implicit_dashpots_take_the_springs_step_and_keep_the_dome() {
     // The quick scene at η = 10⁷ Pa s, where the explicit dashpot halves
@@ -360,25 +372,14 @@ fn implicit_dashpots_take_the_springs_step_and_keep_the_dome() {
     // as the sleeping test is (three standard errors of the difference of
     // the means, 13 %). Measured: 2.00 times fewer steps, 1.74 times less
     // wall time (release build, one thread); H -5.1 %, R_2D +1.1 %.
-    let seeds = [0, 1, 2];
-    let runs = |implicit: bool| -> Vec<Simulation> {
-        seeds
-            .iter()
-            .map(|&k| {
-                let mut scene = quick(1.0);
-                scene.particles.seed += k;
-                scene.set("bonds.rheology.rate.viscosity", "1e7").unwrap();
-                if implicit {
-                    scene.set("bonds.dashpots", "implicit").unwrap();
-                    scene.set("run.time_step_control", "adaptive").unwrap();
-                    scene.run.time_step_fraction = 0.8;
-                }
-                run(scene, 1800.0).unwrap()
-            })
-            .collect()
-    };
-    let explicit = runs(false);
-    let implicit = runs(true);
+    let viscous = |s: &mut Scene| s.set("bonds.rheology.rate.viscosity", "1e7").unwrap();
+    let explicit = quick_seeds(&viscous);
+    let implicit = quick_seeds(&|s| {
+        viscous(s);
+        s.set("bonds.dashpots", "implicit").unwrap();
+        s.set("run.time_step_control", "adaptive").unwrap();
+        s.run.time_step_fraction = 0.8;
+    });
     let steps = |runs: &[Simulation]| runs.iter().map(|s| s.engine().steps()).sum::<u64>() as f64;
     let fewer = steps(&explicit) / steps(&implicit);
     assert!(fewer > 1.7, "{fewer} times fewer steps");
@@ -407,14 +408,9 @@ type Means = (f64, f64);
 
 /// Three seeds of the quick scene to 1,800 s with `change` applied.
 fn seed_means(change: &dyn Fn(&mut Scene)) -> Means {
-    let seeds = [0u64, 1, 2];
-    let lasts: Vec<Record> = seeds
+    let lasts: Vec<Record> = quick_seeds(change)
         .iter()
-        .map(|&k| {
-            let mut scene = quick(1.0);
-            scene.particles.seed += k;
-            change(&mut scene);
-            let sim = run(scene, 1800.0).unwrap();
+        .map(|sim| {
             let r = *sim.records().last().unwrap();
             // Whatever the device, the history is what was erupted.
             approx::assert_relative_eq!(r.erupted_volume, r.history_volume, max_relative = 0.02);
