@@ -52,6 +52,26 @@ pub fn load_scene(scene: &str, settings: &[String]) -> Result<(Scene, String)> {
     Ok((scene, dir_name))
 }
 
+/// A resume continues the checkpoint's own scene: refuse one whose command
+/// line asks for another scene or other settings, which it would ignore.
+/// Only `run.duration` may differ.
+fn check_resume(checkpointed: &Scene, asked: &Scene) -> Result<()> {
+    let ignored: Vec<String> = checkpointed
+        .differences(asked)?
+        .into_iter()
+        .filter(|p| p != "run.duration")
+        .collect();
+    if !ignored.is_empty() {
+        anyhow::bail!(
+            "the checkpoint's scene differs from the one asked for (the scene and its --set settings) in {}; \
+             a resume continues the checkpoint's own scene and takes only run.duration from the command line, \
+             so give the scene and settings the run was started with",
+            ignored.join(", ")
+        );
+    }
+    Ok(())
+}
+
 /// Run the scene to its duration.
 pub fn run(args: &Args) -> Result<()> {
     let (scene, dir_name) = load_scene(&args.scene, &args.settings)?;
@@ -59,17 +79,20 @@ pub fn run(args: &Args) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&dir_name));
-    std::fs::create_dir_all(&out)?;
-    std::fs::write(out.join("scene.toml"), scene.to_toml()?)?;
     let duration = scene.run.duration;
     let mut sim = match &args.resume {
         Some(path) => {
             let sim = Simulation::load_checkpoint(path)?;
+            check_resume(sim.scene(), &scene)
+                .with_context(|| format!("--resume {} with {}", path.display(), args.scene))?;
             println!("resumed {} at t = {:.1} s", path.display(), sim.time());
             sim
         }
-        None => Simulation::new(scene)?,
+        None => Simulation::new(scene.clone())?,
     };
+    // Written once the resume is known to continue this very scene.
+    std::fs::create_dir_all(&out)?;
+    std::fs::write(out.join("scene.toml"), scene.to_toml()?)?;
     let checkpoint = out.join("checkpoint.bin");
     let mut next_checkpoint = sim.time() + args.checkpoint_every;
     let mut saved: Result<(), dome_sim::SimError> = Ok(());
@@ -193,4 +216,26 @@ fn print_time_shares(
         particle_steps / wall.max(1e-9),
         rayon::current_num_threads()
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_resume_takes_a_new_duration_but_refuses_other_settings() {
+        let (started, _) = load_scene("quick", &["run.mass_scaling=100".into()]).unwrap();
+        let (longer, _) = load_scene(
+            "quick",
+            &["run.mass_scaling=100".into(), "run.duration=1e6".into()],
+        )
+        .unwrap();
+        assert!(check_resume(&started, &longer).is_ok());
+        let (forgot, _) = load_scene("quick", &[]).unwrap();
+        let message = check_resume(&started, &forgot).unwrap_err().to_string();
+        assert!(message.contains("in run.mass_scaling;"), "{message}");
+        let (other, _) = load_scene("shv_0.6", &["run.mass_scaling=100".into()]).unwrap();
+        let message = check_resume(&started, &other).unwrap_err().to_string();
+        assert!(message.contains(", name, "), "{message}");
+    }
 }

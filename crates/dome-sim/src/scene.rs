@@ -510,6 +510,31 @@ impl Scene {
         Ok(())
     }
 
+    /// The settings whose values differ between `self` and `other`, as
+    /// the dotted paths that [`Self::set`] takes (a table present in only
+    /// one is one path; an array, such as a flow history, is compared
+    /// whole), in the TOML form's order.
+    ///
+    /// ```
+    /// use dome_sim::Scene;
+    /// let scene = Scene::builtin("shv_0.6")?;
+    /// let mut other = scene.clone();
+    /// other.set("particles.radius", "4.5")?;
+    /// other.set("run.duration", "86400")?;
+    /// assert_eq!(scene.differences(&other)?, ["particles.radius", "run.duration"]);
+    /// assert!(scene.differences(&scene)?.is_empty());
+    /// # Ok::<(), dome_sim::SceneError>(())
+    /// ```
+    pub fn differences(&self, other: &Scene) -> Result<Vec<String>, SceneError> {
+        let table = |scene: &Scene| {
+            toml::from_str::<toml::Table>(&scene.to_toml()?)
+                .map_err(|e| SceneError::Parse(e.to_string()))
+        };
+        let mut paths = Vec::new();
+        table_differences(&table(self)?, &table(other)?, "", &mut paths);
+        Ok(paths)
+    }
+
     /// The built-in scenes, by name.
     pub fn builtin(name: &str) -> Result<Self, SceneError> {
         Self::from_toml(Self::builtin_source(name)?)
@@ -909,5 +934,20 @@ fn positive(field: &'static str, value: f64) -> Result<(), SceneError> {
             value,
             allowed: "finite and > 0",
         })
+    }
+}
+
+/// The paths below `prefix` where `a` and `b` differ, into `paths`.
+fn table_differences(a: &toml::Table, b: &toml::Table, prefix: &str, paths: &mut Vec<String>) {
+    let keys = a.keys().chain(b.keys().filter(|k| !a.contains_key(*k)));
+    for key in keys {
+        let path = format!("{prefix}{key}");
+        match (a.get(key), b.get(key)) {
+            (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => {
+                table_differences(x, y, &format!("{path}."), paths)
+            }
+            (x, y) if x != y => paths.push(path),
+            _ => {}
+        }
     }
 }
