@@ -211,10 +211,11 @@ fn print_time_shares(
             steps as f64 * (r.core + r.talus) as f64
         })
         .sum();
+    let threads = rayon::current_num_threads();
     println!(
-        "particle-steps/s: {:.3e} on {} threads",
+        "particle-steps/s: {:.3e} on {threads} thread{}",
         particle_steps / wall.max(1e-9),
-        rayon::current_num_threads()
+        if threads == 1 { "" } else { "s" }
     );
 }
 
