@@ -6,7 +6,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use dome_sim::metrics::{blake_height, blake_radius, fit_power_law, BlakeCoefficients, DAY, G};
 use dome_sim::{Record, Scene};
 
@@ -77,12 +77,24 @@ pub fn run(args: &Args) -> Result<()> {
                 },
                 scene.run.duration / DAY
             );
+            let resuming = resume.is_some();
             run::run(&run::Args {
                 scene: name.clone(),
-                out: Some(dir),
+                out: Some(dir.clone()),
                 checkpoint_every: args.checkpoint_every,
                 resume,
                 settings: Vec::new(),
+            })
+            .with_context(|| {
+                if resuming {
+                    format!(
+                        "{name}: resuming {}; if the built-in scene has changed since that \
+                         checkpoint, remove the directory to run the scene again",
+                        dir.display()
+                    )
+                } else {
+                    format!("{name}: running into {}", dir.display())
+                }
             })?;
         }
     }
