@@ -80,6 +80,7 @@ pub fn run(args: &Args) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&dir_name));
     let duration = scene.run.duration;
+    let scene_toml = scene.to_toml()?;
     let mut sim = match &args.resume {
         Some(path) => {
             let sim = Simulation::load_checkpoint(path)?;
@@ -88,11 +89,11 @@ pub fn run(args: &Args) -> Result<()> {
             println!("resumed {} at t = {:.1} s", path.display(), sim.time());
             sim
         }
-        None => Simulation::new(scene.clone())?,
+        None => Simulation::new(scene)?,
     };
     // Written once the resume is known to continue this very scene.
     std::fs::create_dir_all(&out)?;
-    std::fs::write(out.join("scene.toml"), scene.to_toml()?)?;
+    std::fs::write(out.join("scene.toml"), scene_toml)?;
     let checkpoint = out.join("checkpoint.bin");
     let mut next_checkpoint = sim.time() + args.checkpoint_every;
     let mut saved: Result<(), dome_sim::SimError> = Ok(());
