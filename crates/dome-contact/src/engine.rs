@@ -1231,12 +1231,15 @@ impl Engine {
         self.step_with(&mut ())
     }
 
-    /// Advance `n` steps without extra forces.
+    /// Advance `n` steps without extra forces, on a worker of the rayon
+    /// pool ([`crate::on_pool_worker`]).
     pub fn run(&mut self, n: u64) -> Result<(), StepError> {
-        for _ in 0..n {
-            self.step()?;
-        }
-        Ok(())
+        crate::on_pool_worker(|| {
+            for _ in 0..n {
+                self.step()?;
+            }
+            Ok(())
+        })
     }
 
     /// Advance one step, with `hook` adding forces after the contacts.

@@ -51,6 +51,7 @@ mod engine;
 mod error;
 mod law;
 mod particles;
+mod pool;
 mod space;
 mod wall;
 
@@ -62,5 +63,6 @@ pub use error::{BlowUp, BlowUpQuantity, ContactError};
 pub use glam;
 pub use law::{ContactBondStrength, ContactLaw, ContactModel, Dashpot};
 pub use particles::{Body, Fixity, ParticleSpec, Particles};
+pub use pool::on_pool_worker;
 pub use space::separation;
 pub use wall::Wall;

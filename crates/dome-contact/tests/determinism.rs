@@ -65,22 +65,27 @@ fn run_on(threads: usize) -> (Vec<[u64; 5]>, u64) {
         for _ in 0..1000 {
             e.step().unwrap();
         }
-        let state = e
-            .particles()
-            .bodies()
-            .iter()
-            .map(|b| {
-                [
-                    b.position.x.to_bits(),
-                    b.position.y.to_bits(),
-                    b.velocity.x.to_bits(),
-                    b.velocity.y.to_bits(),
-                    b.angular_velocity.to_bits(),
-                ]
-            })
-            .collect();
-        (state, e.stats().neighbour_builds)
+        state_of(&e)
     })
+}
+
+/// Every body's position and velocities, as bits, and the list builds.
+fn state_of(e: &Engine) -> (Vec<[u64; 5]>, u64) {
+    let state = e
+        .particles()
+        .bodies()
+        .iter()
+        .map(|b| {
+            [
+                b.position.x.to_bits(),
+                b.position.y.to_bits(),
+                b.velocity.x.to_bits(),
+                b.velocity.y.to_bits(),
+                b.angular_velocity.to_bits(),
+            ]
+        })
+        .collect();
+    (state, e.stats().neighbour_builds)
 }
 
 #[test]
@@ -95,4 +100,22 @@ fn pile_is_bit_identical_on_one_and_two_threads() {
         differing, 0,
         "{differing} particles differ between 1 and 2 threads"
     );
+}
+
+/// `Engine::run` called from a thread outside any pool moves its steps
+/// onto a worker of the global pool (all the machine's cores): the same
+/// states as one thread, step by step.
+#[test]
+fn engine_run_from_outside_the_pool_matches_one_thread() {
+    let (one, _) = run_on(1);
+    let (outside, builds) = std::thread::spawn(|| {
+        assert_eq!(rayon::current_thread_index(), None);
+        let mut e = pile();
+        e.run(1000).unwrap();
+        state_of(&e)
+    })
+    .join()
+    .unwrap();
+    assert!(builds > 1, "the pile never rebuilt its neighbour list");
+    assert_eq!(one, outside);
 }

@@ -769,7 +769,9 @@ impl Simulation {
 
     /// Run until `time` (s), calling `observe` after each record (every
     /// `run.output_interval`); the observer may stop the run by returning
-    /// false.
+    /// false. The steps between two records run on a worker of the rayon
+    /// pool ([`dome_contact::on_pool_worker`]); the observer runs on the
+    /// caller's thread.
     pub fn run_until(
         &mut self,
         time: f64,
@@ -785,16 +787,22 @@ impl Simulation {
         }
         let every = self.scene.run.output_interval;
         while self.time() < time {
-            self.step()?;
             let last = self.records.last().map_or(0.0, |r| r.time);
-            if self.time() >= last + every || self.time() >= time {
-                let r = self.record()?;
-                self.records.push(r);
-                self.inertial_peak = 0.0;
-                self.apply_schedule(&r)?;
-                if !observe(self, &r) {
-                    break;
+            let until = (last + every).min(time);
+            // The steps up to the next record on a pool worker, so that the
+            // passes split in parts do not put this thread to sleep each step.
+            dome_contact::on_pool_worker(|| loop {
+                self.step()?;
+                if self.time() >= until {
+                    return Ok::<(), SimError>(());
                 }
+            })?;
+            let r = self.record()?;
+            self.records.push(r);
+            self.inertial_peak = 0.0;
+            self.apply_schedule(&r)?;
+            if !observe(self, &r) {
+                break;
             }
         }
         Ok(())
