@@ -29,7 +29,10 @@ pub(crate) struct NeighbourList {
     /// See `col_start`.
     pub col_pairs: Vec<u32>,
     /// Particle bounds of the parts the force passes give one worker each
-    /// (the partition changes the speed, never the results).
+    /// (the partition changes the speed, never the results). They depend
+    /// on the thread count, so checkpoints store none: loading one
+    /// indexes its list again ([`NeighbourList::index`]).
+    #[serde(serialize_with = "no_bounds")]
     pub part_bounds: Vec<u32>,
     /// Candidate particle–segment contacts as `(particle << 32) | segment`, sorted.
     pub wall_keys: Vec<u64>,
@@ -37,6 +40,12 @@ pub(crate) struct NeighbourList {
     pub wall_start: Vec<u32>,
     /// Positions at the last build, for the half-skin test.
     pub position_at_build: Vec<DVec2>,
+}
+
+/// `part_bounds` as checkpoints store them: empty, the same encoding as
+/// any list of bounds.
+fn no_bounds<S: serde::Serializer>(_: &[u32], serializer: S) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&[0u32; 0][..], serializer)
 }
 
 /// Fewest candidate pairs worth a part of their own.
@@ -242,6 +251,24 @@ impl BroadPhase {
 }
 
 impl NeighbourList {
+    /// Whether the pair keys are strictly increasing with `i < j < n`, and
+    /// the wall keys increasing with particles below `n` and segments
+    /// below `segments`: what [`Self::index`] needs (a loaded checkpoint
+    /// is checked with it before its list is indexed).
+    pub fn keys_are_valid(&self, n: usize, segments: usize) -> bool {
+        let pairs_ok = self.keys.windows(2).all(|w| w[0] < w[1])
+            && self.keys.iter().all(|&k| {
+                let (i, j) = unpack(k);
+                i < j && j < n
+            });
+        let walls_ok = self.wall_keys.windows(2).all(|w| w[0] < w[1])
+            && self.wall_keys.iter().all(|&k| {
+                let (p, s) = unpack(k);
+                p < n && s < segments
+            });
+        pairs_ok && walls_ok
+    }
+
     /// Rebuild the CSR indices from `keys` for `n` particles.
     pub fn index(&mut self, n: usize) {
         self.row_start.clear();

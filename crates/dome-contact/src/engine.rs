@@ -542,7 +542,12 @@ impl Serialize for Engine {
             dt: self.dt,
             time: self.time,
             steps: self.steps,
-            stats: self.stats,
+            // Wall-clock timers would make two checkpoints of the same
+            // state differ: a resumed run's timers start again at zero.
+            stats: EngineStats {
+                neighbour_builds: self.stats.neighbour_builds,
+                ..EngineStats::default()
+            },
             energy_last: self.energy_last,
             energy_doublings: self.energy_doublings,
         }
@@ -573,6 +578,17 @@ impl<'de> Deserialize<'de> for Engine {
             return Err(D::Error::custom(
                 "engine state is inconsistent (histories or indices do not match the lists)",
             ));
+        }
+        if !s.list_stale {
+            // Indexed again from the keys, not trusted from the file: the
+            // parts suit this build's thread count, and damaged indices
+            // cannot send the passes out of bounds.
+            if !s.list.keys_are_valid(n, s.segments.len()) {
+                return Err(D::Error::custom(
+                    "engine state is inconsistent (neighbour keys unsorted or out of range)",
+                ));
+            }
+            s.list.index(n);
         }
         let mut broad = BroadPhase::default();
         broad.invalidate_particles();
@@ -2239,4 +2255,71 @@ fn split_at_bounds<'a, T>(mut data: &'a mut [T], bounds: &[u32]) -> Vec<&'a mut 
         data = tail;
     }
     parts
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::law::ContactLaw;
+
+    /// Three disks in a row on a floor, stepped until their list is built.
+    fn row() -> Engine {
+        let mut e = Engine::new(
+            EngineConfig::default(),
+            ContactModel::uniform(ContactLaw::default()).unwrap(),
+        )
+        .unwrap();
+        e.add_wall(Wall::segment(
+            DVec2::new(-10.0, 0.0),
+            DVec2::new(10.0, 0.0),
+            0,
+        ))
+        .unwrap();
+        for x in [0.0, 1.99, 3.98] {
+            e.add_particle(ParticleSpec::new(DVec2::new(x, 1.0), 1.0, 2500.0))
+                .unwrap();
+        }
+        e.run(10).unwrap();
+        assert!(e.list.keys.len() >= 2 && !e.list_stale);
+        e
+    }
+
+    #[test]
+    fn a_loaded_engine_indexes_its_list_again_from_the_keys() {
+        let mut e = row();
+        let mut damaged = e.clone_via_bytes();
+        // Damaged indices are not trusted: rebuilt, the same steps follow.
+        damaged.list.row_start[1] = 999;
+        damaged.list.part_bounds = vec![0, 999];
+        let mut loaded: Engine =
+            postcard::from_bytes(&postcard::to_stdvec(&damaged).unwrap()).unwrap();
+        assert_eq!(loaded.list.row_start, e.list.row_start);
+        assert_eq!(loaded.list.part_bounds, e.list.part_bounds);
+        e.run(50).unwrap();
+        loaded.run(50).unwrap();
+        assert_eq!(e.particles.body, loaded.particles.body);
+    }
+
+    #[test]
+    fn a_loaded_engine_with_bad_neighbour_keys_is_refused() {
+        let bad_keys: [fn(&mut Vec<u64>); 2] = [
+            |k| k.swap(0, 1),      // unsorted
+            |k| k[0] = pack(0, 7), // a particle that does not exist
+        ];
+        for damage in bad_keys {
+            let mut e = row().clone_via_bytes();
+            damage(&mut e.list.keys);
+            let bytes = postcard::to_stdvec(&e).unwrap();
+            // Indexed unchecked, the first would give wrong sums, the
+            // second an index out of bounds.
+            assert!(postcard::from_bytes::<Engine>(&bytes).is_err());
+        }
+    }
+
+    impl Engine {
+        fn clone_via_bytes(&self) -> Engine {
+            postcard::from_bytes(&postcard::to_stdvec(self).unwrap()).unwrap()
+        }
+    }
 }

@@ -1,5 +1,6 @@
 //! Results do not depend on the number of threads: a 2,000-disk pile run
-//! for 1,000 steps on 1 and on 2 threads gives bit-identical states.
+//! for 1,000 steps on 1 and on 2 threads gives bit-identical states, and
+//! byte-identical serialized engines (checkpoints).
 
 #![allow(clippy::unwrap_used)]
 
@@ -20,8 +21,11 @@ fn pile() -> Engine {
         shear_dashpot: Dashpot::Restitution(0.5),
         bond: None,
     };
+    // A wide skin over staggered rows: enough candidate pairs (over
+    // 2 × 2,048) that the passes split in parts on two threads.
     let config = EngineConfig {
         time_step: TimeStep::Fraction(0.3),
+        skin: 1.0,
         ..EngineConfig::default()
     };
     let mut e = Engine::new(config, ContactModel::uniform(law).unwrap()).unwrap();
@@ -46,7 +50,8 @@ fn pile() -> Engine {
     for k in 0..2000 {
         let (col, row) = (k % 40, k / 40);
         let r = 1.2 + 0.3 * uniform();
-        let x = 1.5 + 3.0 * col as f64 + 0.1 * uniform();
+        // Odd rows offset by half a column: two neighbours above, two below.
+        let x = 1.5 + 3.0 * col as f64 + 1.5 * (row % 2) as f64 + 0.1 * uniform();
         let y = 2.0 + 3.05 * row as f64;
         let v = DVec2::new(uniform() - 0.5, -2.0 * uniform());
         e.add_particle(ParticleSpec::new(DVec2::new(x, y), r, 2500.0).with_velocity(v))
@@ -55,7 +60,8 @@ fn pile() -> Engine {
     e
 }
 
-fn run_on(threads: usize) -> (Vec<[u64; 5]>, u64) {
+/// The pile after 1,000 steps on a pool of `threads`.
+fn pile_on(threads: usize) -> Engine {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -65,8 +71,12 @@ fn run_on(threads: usize) -> (Vec<[u64; 5]>, u64) {
         for _ in 0..1000 {
             e.step().unwrap();
         }
-        state_of(&e)
+        e
     })
+}
+
+fn run_on(threads: usize) -> (Vec<[u64; 5]>, u64) {
+    state_of(&pile_on(threads))
 }
 
 /// Every body's position and velocities, as bits, and the list builds.
@@ -91,7 +101,11 @@ fn state_of(e: &Engine) -> (Vec<[u64; 5]>, u64) {
 #[test]
 fn pile_is_bit_identical_on_one_and_two_threads() {
     let (one, builds_one) = run_on(1);
-    let (two, builds_two) = run_on(2);
+    let two_threads = pile_on(2);
+    // The floor below which a pass stays on one thread is 2,048 pairs a part.
+    let pairs = two_threads.neighbour_pairs().count();
+    assert!(pairs > 2 * 2048, "{pairs} pairs: the passes never split");
+    let (two, builds_two) = state_of(&two_threads);
     assert_eq!(builds_one, builds_two);
     assert!(builds_one > 1, "the pile never rebuilt its neighbour list");
     assert_eq!(one.len(), 2000);
@@ -118,4 +132,21 @@ fn engine_run_from_outside_the_pool_matches_one_thread() {
     .unwrap();
     assert!(builds > 1, "the pile never rebuilt its neighbour list");
     assert_eq!(one, outside);
+}
+
+/// The serialized engine (what a checkpoint holds) carries neither the
+/// thread count's partition of the passes nor wall-clock timers: the same
+/// state gives the same bytes on 1 and 2 threads, and loading them gives
+/// an engine that steps on as the original does.
+#[test]
+fn serialized_engines_are_byte_identical_on_one_and_two_threads() {
+    let (mut one, two) = (pile_on(1), pile_on(2));
+    let bytes = postcard::to_stdvec(&one).unwrap();
+    assert_eq!(bytes, postcard::to_stdvec(&two).unwrap());
+    let mut loaded: Engine = postcard::from_bytes(&bytes).unwrap();
+    for _ in 0..200 {
+        one.step().unwrap();
+        loaded.step().unwrap();
+    }
+    assert_eq!(state_of(&one), state_of(&loaded));
 }

@@ -110,9 +110,14 @@ fn results_are_identical_on_1_and_2_threads() {
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| run(300.0).records().to_vec())
+            .install(|| {
+                let sim = run(300.0);
+                (sim.records().to_vec(), sim.checkpoint().unwrap())
+            })
     };
-    let (one, two) = (go(1), go(2));
+    let ((one, one_bytes), (two, two_bytes)) = (go(1), go(2));
+    // Checkpoints hold no wall-clock time nor the threads' partition.
+    assert!(one_bytes == two_bytes, "the checkpoints differ");
     assert_eq!(one.len(), two.len());
     for (a, b) in one.iter().zip(&two) {
         // NaN τ₀ₐ (no dome yet) compares unequal: compare its bits.
