@@ -6,8 +6,8 @@
 //! the pool and puts the caller to sleep until it is done, and waking it
 //! costs microseconds each time. Called from a worker, the caller works on
 //! one part itself while another worker takes the next, and nobody sleeps.
-//! On a 4,235-disk dome on two threads that made a stretch of steps 1.19 ×
-//! faster (docs/speed-accuracy.md).
+//! On the 4,739-disk SHV dome at 8.5 days, on two threads, that made a
+//! stretch of steps 1.23 × faster (docs/speed-accuracy.md).
 
 /// Run `work` on a worker of the current rayon pool: here if this thread
 /// is one already, or if the pool has one thread (nothing to hand over);
