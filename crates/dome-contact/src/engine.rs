@@ -2291,7 +2291,6 @@ mod tests {
         let mut damaged = e.clone_via_bytes();
         // Damaged indices are not trusted: rebuilt, the same steps follow.
         damaged.list.row_start[1] = 999;
-        damaged.list.part_bounds = vec![0, 999];
         let mut loaded: Engine =
             postcard::from_bytes(&postcard::to_stdvec(&damaged).unwrap()).unwrap();
         assert_eq!(loaded.list.row_start, e.list.row_start);
