@@ -28,10 +28,18 @@ pub(crate) struct NeighbourList {
     pub col_start: Vec<u32>,
     /// See `col_start`.
     pub col_pairs: Vec<u32>,
-    /// Particle bounds of the parts the force passes give one worker each
-    /// (the partition changes the speed, never the results). They depend
-    /// on the thread count, so checkpoints store none: loading one
-    /// indexes its list again ([`NeighbourList::index`]).
+    /// Where in `col_pairs` the pairs of `p` from its own part begin: the
+    /// pairs before, `col_pairs[col_start[p]..col_local_start[p]]`, have
+    /// their first particle in an earlier part. Derived by
+    /// [`NeighbourList::index`]; checkpoints store none.
+    #[serde(skip)]
+    pub col_local_start: Vec<u32>,
+    /// Particle bounds of the parts of the force passes, at about equal
+    /// shares of the pairs. The sums of each particle's pair forces follow
+    /// the partition (the pairs from earlier parts first, then its own
+    /// part's), so it depends on the list alone, never on the thread
+    /// count: the same numbers on any number of threads. Checkpoints store
+    /// none: loading one indexes its list again ([`NeighbourList::index`]).
     #[serde(serialize_with = "no_bounds")]
     pub part_bounds: Vec<u32>,
     /// Candidate particle–segment contacts as `(particle << 32) | segment`, sorted.
@@ -48,16 +56,18 @@ fn no_bounds<S: serde::Serializer>(_: &[u32], serializer: S) -> Result<S::Ok, S:
     serde::Serialize::serialize(&[0u32; 0][..], serializer)
 }
 
-/// Fewest candidate pairs worth a part of their own.
-const MIN_PAIRS_PER_PART: usize = 2048;
+/// Candidate pairs per part. Below twice this a list is one part, which
+/// stays on the calling thread: handing a few microseconds of work to a
+/// pool costs more than it saves. Above, several parts per worker of a
+/// two-worker pool let its work stealing even out parts that cost more
+/// than their share of pairs (a dense region, walls): 4 parts per worker
+/// against 1 on the column benchmark gave 4.97 against 4.60 × 10⁷
+/// particle-steps/s (medians of 6 alternating runs, faster in all 6).
+const PAIRS_PER_PART: usize = 2048;
 
-/// Parts per worker thread when there is more than one: the pool's work
-/// stealing evens out parts that cost more than their share of pairs (a
-/// dense region's particles, walls), where one part per worker leaves the
-/// other waiting. 4 against 1 on the 2-worker column benchmark: 4.97 against
-/// 4.60 × 10⁷ particle-steps/s (medians of 6 alternating runs, faster in
-/// all 6); 12 was no better than 4.
-const PARTS_PER_WORKER: usize = 4;
+/// Most parts: enough for a pool of 16 workers at 4 parts each (a power of
+/// two, as the part counts are).
+const MAX_PARTS: usize = 64;
 
 /// Split a pair key.
 #[inline(always)]
@@ -290,17 +300,16 @@ impl NeighbourList {
             self.col_start[p + 1] += self.col_start[p];
             self.wall_start[p + 1] += self.wall_start[p];
         }
-        // Parts at equal shares of the pairs, a few per worker thread.
+        // Parts at equal shares of the pairs, by the list's size alone (not
+        // the thread count: the sums follow the parts).
         let pairs = self.keys.len();
-        let workers = rayon::current_num_threads();
-        let wanted = if workers > 1 {
-            PARTS_PER_WORKER * workers
-        } else {
-            1
-        };
-        // Small systems stay on the calling thread: handing a few
-        // microseconds of work to a pool costs more than it saves.
-        let parts = wanted.min(pairs / MIN_PAIRS_PER_PART).clamp(1, n.max(1));
+        // A power of two, so that parts share evenly among 2, 4, 8 ... workers.
+        let parts = match pairs / PAIRS_PER_PART {
+            0 => 1,
+            p => 1 << p.ilog2(),
+        }
+        .min(MAX_PARTS)
+        .min(n.max(1));
         self.part_bounds.clear();
         self.part_bounds.push(0);
         for s in 1..parts {
@@ -317,6 +326,19 @@ impl NeighbourList {
             let (_, j) = unpack(key);
             self.col_pairs[fill[j] as usize] = k as u32;
             fill[j] += 1;
+        }
+        // Column pairs are in increasing pair order, so those from earlier
+        // parts (pair index below the part's first row) are a prefix.
+        self.col_local_start.clear();
+        self.col_local_start.resize(n, 0);
+        for w in self.part_bounds.windows(2) {
+            let first_pair = self.row_start[w[0] as usize];
+            for p in w[0] as usize..w[1] as usize {
+                let col =
+                    &self.col_pairs[self.col_start[p] as usize..self.col_start[p + 1] as usize];
+                self.col_local_start[p] =
+                    self.col_start[p] + col.partition_point(|&k| k < first_pair) as u32;
+            }
         }
     }
 }

@@ -462,6 +462,10 @@ pub struct Engine {
     wall_history: Vec<ContactHistory>,
     pair_force: Vec<PairForce>,
     wall_force: Vec<PairForce>,
+    /// Each particle's pair sums from its own part's pairs, scattered by
+    /// the pair loop on large systems without sleepers (else empty, and
+    /// the per-particle pass gathers them from `pair_force`).
+    pair_sum: Vec<PairForce>,
     extra_force: Vec<DVec2>,
     extra_torque: Vec<f64>,
     list_stale: bool,
@@ -607,6 +611,7 @@ impl<'de> Deserialize<'de> for Engine {
             list: s.list,
             history: s.history,
             wall_history: s.wall_history,
+            pair_sum: Vec::new(),
             extra_force: Vec::new(),
             extra_torque: Vec::new(),
             list_stale: s.list_stale,
@@ -639,6 +644,7 @@ impl Engine {
             wall_history: Vec::new(),
             pair_force: Vec::new(),
             wall_force: Vec::new(),
+            pair_sum: Vec::new(),
             extra_force: Vec::new(),
             extra_torque: Vec::new(),
             list_stale: true,
@@ -1303,10 +1309,26 @@ impl Engine {
         // A hook's implicit dashpots, one block per particle (else none).
         let n = self.particles.len();
         let damping = hook.damping().filter(|d| d.len() == n).unwrap_or(&[]);
-        let pass = if self.particles.sleeping() > 0 {
-            self.sum_and_integrate::<true>(dt, kick, H::ADDS_FORCES, damping)
+        let sums = if !self.pair_sum.is_empty() {
+            SCATTERED
+        } else if self.list.part_bounds.len() > 2 {
+            GATHERED_IN_PARTS
         } else {
-            self.sum_and_integrate::<false>(dt, kick, H::ADDS_FORCES, damping)
+            GATHERED
+        };
+        let extra = H::ADDS_FORCES;
+        let pass = match (self.particles.sleeping() > 0, sums) {
+            (true, GATHERED) => self.sum_and_integrate::<true, GATHERED>(dt, kick, extra, damping),
+            (true, _) => {
+                self.sum_and_integrate::<true, GATHERED_IN_PARTS>(dt, kick, extra, damping)
+            }
+            (false, GATHERED) => {
+                self.sum_and_integrate::<false, GATHERED>(dt, kick, extra, damping)
+            }
+            (false, GATHERED_IN_PARTS) => {
+                self.sum_and_integrate::<false, GATHERED_IN_PARTS>(dt, kick, extra, damping)
+            }
+            (false, _) => self.sum_and_integrate::<false, SCATTERED>(dt, kick, extra, damping),
         };
         let (drift_max, finite) = (pass.drift, pass.finite);
         info.max_overlap_ratio = info.max_overlap_ratio.max(pass.wall_overlap_ratio);
@@ -1531,24 +1553,48 @@ impl Engine {
         let keys = &self.list.keys[..];
         let sleepers = self.particles.sleeping() > 0;
         let period = self.config.period_x;
+        // On large systems the loop scatters each pair's force into its two
+        // particles' sums as it goes (the second particle's only if it is
+        // in the same part), in pair order: the order the per-particle pass
+        // would gather them in, so the same numbers, without the gather's
+        // short loops, whose exits the branch predictor misses (cachegrind:
+        // 82 % of the column benchmark's mispredicted branches). On a few
+        // thousand disks the predictor learns them and the gather is the
+        // faster. A sleeper's pairs keep forces the loop does not visit, so
+        // with sleepers the pass gathers.
+        let scatter = !sleepers && self.particles.len() >= SCATTER_FROM_PARTICLES;
+        // Zeroed by each part in its loop, in parallel and while its lines
+        // are wanted; here only sized (empty: the pass gathers).
+        let n = if scatter { self.particles.len() } else { 0 };
+        self.pair_sum.resize(n, PairForce::default());
+        let particle_bounds = &self.list.part_bounds;
+        let sums = if scatter {
+            split_at_bounds(&mut self.pair_sum, particle_bounds)
+        } else {
+            particle_bounds.windows(2).map(|_| &mut [][..]).collect()
+        };
         let parts: Vec<_> = split_at_bounds(&mut self.history, &pair_bounds)
             .into_iter()
             .zip(split_at_bounds(&mut self.pair_force, &pair_bounds))
-            .zip(pair_bounds.windows(2))
-            .map(|((hist, out), w)| (&keys[w[0] as usize..w[1] as usize], hist, out))
+            .zip(sums)
+            .zip(pair_bounds.windows(2).zip(particle_bounds.iter()))
+            .map(|(((hist, out), sums), (w, &first))| {
+                let keys = &keys[w[0] as usize..w[1] as usize];
+                (keys, hist, out, sums, first as usize)
+            })
             .collect();
         let (max_ratio, broken) = run_parts(
             parts,
             (0.0f64, 0usize),
             |a, b| (a.0.max(b.0), a.1 + b.1),
-            |(keys, hist, out)| {
+            |(keys, hist, out, sums, first)| {
                 // One material: the law is a constant of the loop. Without
                 // sleepers the loop does not test for them.
                 // Not periodic: the separation is the plain difference.
                 let one = |_: u16, _: u16| &laws[0];
                 let many = |a: u16, b: u16| &laws[a as usize * nm + b as usize];
                 let plain = |d: DVec2| d;
-                let at = (bodies, keys, hist, out, dt, arm_cut);
+                let at = (bodies, keys, hist, out, sums, first, dt, arm_cut);
                 match (nm == 1, period) {
                     (true, None) => pair_loop_for(sleepers, at, plain, one),
                     (false, None) => pair_loop_for(sleepers, at, plain, many),
@@ -1570,7 +1616,7 @@ impl Engine {
     /// order, walls, hooks), local damping, kick and drift. Returns the
     /// largest squared displacement since the last neighbour build and
     /// whether every position and velocity is finite.
-    fn sum_and_integrate<const SLEEPERS: bool>(
+    fn sum_and_integrate<const SLEEPERS: bool, const SUMS: u8>(
         &mut self,
         dt: f64,
         kick: f64,
@@ -1581,6 +1627,7 @@ impl Engine {
         let alpha = self.config.local_damping;
         let list = &self.list;
         let pf = &self.pair_force[..];
+        let col_pairs = &list.col_pairs[..];
         let segments = &self.segments[..];
         let laws = &self.laws[..];
         let nm = self.model.materials();
@@ -1591,6 +1638,7 @@ impl Engine {
             .map(|&p| list.wall_start[p as usize])
             .collect();
         let (extra_f, extra_t) = (&self.extra_force[..], &self.extra_torque[..]);
+        let scattered = &self.pair_sum[..];
         let with_damping = !damping.is_empty();
         let Particles {
             body,
@@ -1630,17 +1678,35 @@ impl Engine {
                     .zip(&inv_inertia[s..e])
                     .zip(&list.position_at_build[s..e])
                     .zip(list.col_start[s..=e].windows(2))
+                    .zip(&list.col_local_start[s..e])
                     .zip(list.row_start[s..=e].windows(2))
                     .zip(list.wall_start[s..=e].windows(2));
                 for (k, row) in per_particle.enumerate() {
-                    let ((((((body, rot), &ii), &built), col), own), walls) = row;
+                    let (((((((body, rot), &ii), &built), col), &local), own), walls) = row;
+                    let rows = PairRows { col, local, own };
                     let i = s + k;
                     if SLEEPERS && body.asleep {
                         // At rest where it is: its wall contacts keep their
                         // slots (it does not move), nothing else to do.
                         continue;
                     }
-                    let (mut sum, mut ft_sum, mut cut_sum) = pair_sums(list, pf, col, own);
+                    let pairs = match SUMS {
+                        SCATTERED => {
+                            let own = scattered.get(i).copied().unwrap_or_default();
+                            with_earlier_parts(col_pairs, pf, rows, own)
+                        }
+                        GATHERED_IN_PARTS => pair_sums(col_pairs, pf, rows),
+                        // One part: none from earlier parts.
+                        _ => own_part_sums(
+                            col_pairs,
+                            pf,
+                            PairRows {
+                                local: col[0],
+                                ..rows
+                            },
+                        ),
+                    };
+                    let (mut sum, mut ft_sum, mut cut_sum) = (pairs.force, pairs.ft, pairs.ft_cut);
                     // Walls touch only this particle: evaluated here, before it moves.
                     for w in walls[0] as usize..walls[1] as usize {
                         let seg = &segments[unpack(list.wall_keys[w]).1];
@@ -1741,12 +1807,8 @@ impl Engine {
             return None;
         }
         let list = &self.list;
-        let (mut sum, mut ft_sum, mut cut_sum) = pair_sums(
-            list,
-            &self.pair_force,
-            &list.col_start[i..i + 2],
-            &list.row_start[i..i + 2],
-        );
+        let pairs = pair_sums(&list.col_pairs, &self.pair_force, PairRows::of(list, i));
+        let (mut sum, mut ft_sum, mut cut_sum) = (pairs.force, pairs.ft, pairs.ft_cut);
         for c in &self.wall_force[list.wall_start[i] as usize..list.wall_start[i + 1] as usize] {
             sum += c.force;
             ft_sum += c.ft;
@@ -1881,12 +1943,31 @@ impl Engine {
     }
 }
 
+/// How the per-particle pass finds each particle's pair sums: gathered
+/// from the pair slots (one part of pairs, or several), or scattered by
+/// the pair loop (see [`SCATTER_FROM_PARTICLES`]).
+const GATHERED: u8 = 0;
+/// See [`GATHERED`].
+const GATHERED_IN_PARTS: u8 = 1;
+/// See [`GATHERED`].
+const SCATTERED: u8 = 2;
+
 /// Pairs per block of [`pair_loop`]: small enough that a block's bodies
 /// stay in the first-level cache between its two stages.
 const PAIR_BLOCK: usize = 256;
 
-/// The contact law over a run of candidate pairs, into their force slots.
-/// Returns the largest overlap over the smaller radius and the bonds broken.
+/// Fewest particles for which the pair loop scatters its forces into the
+/// particles' sums rather than the per-particle pass gathering them: the
+/// column benchmark's first N disks on one thread, scatter against gather,
+/// two alternating rounds: −4 % at 500, −2 % at 1,000, ±1 % at 2,000,
+/// +5 % at 4,000 and +8 % at 10,000 particle-steps/s.
+const SCATTER_FROM_PARTICLES: usize = 2000;
+
+/// The contact law over a run of candidate pairs (one part), into their
+/// force slots `out` and, with `SCATTER`, added to `sums`, the pair sums of
+/// the part's particles (the first at index `first`), where both particles
+/// are in the part. Returns the largest overlap over the smaller radius and
+/// the bonds broken.
 ///
 /// Most listed pairs do not touch (the skin), and which do is data that a
 /// branch predictor cannot learn. So each block of pairs is done in two
@@ -1895,16 +1976,19 @@ const PAIR_BLOCK: usize = 256;
 /// pairs only.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn pair_loop<'a, const SLEEPERS: bool>(
+fn pair_loop<'a, const SLEEPERS: bool, const SCATTER: bool>(
     bodies: &[Body],
     keys: &[u64],
     hist: &mut [ContactHistory],
     out: &mut [PairForce],
+    sums: &mut [PairForce],
+    first: usize,
     dt: f64,
     arm_cut: f64,
     law_of: impl Fn(u16, u16) -> &'a LawCoefficients,
     image: impl Fn(DVec2) -> DVec2,
 ) -> (f64, usize) {
+    sums.fill(PairForce::default());
     // Largest overlap/radius, kept as a fraction and compared without dividing.
     let (mut worst, mut worst_r) = (0.0f64, 1.0f64);
     let mut broken = 0usize;
@@ -1967,11 +2051,25 @@ fn pair_loop<'a, const SLEEPERS: bool>(
             let (fnorm, ft, b) =
                 contact_kernel(law_of(p.material, q.material), overlap, vn, vt, meff, dt, h);
             broken += b as usize;
-            *slot = PairForce {
+            let c = PairForce {
                 force: ft * t - fnorm * n,
                 ft,
                 ft_cut: ft * cut,
             };
+            *slot = c;
+            if SCATTER {
+                // `i` is in the part; `j` (above `i`) may be past its end.
+                if let Some(s) = sums.get_mut(i.wrapping_sub(first)) {
+                    s.force += c.force;
+                    s.ft += c.ft;
+                    s.ft_cut += c.ft_cut;
+                }
+                if let Some(s) = sums.get_mut(j.wrapping_sub(first)) {
+                    s.force -= c.force;
+                    s.ft += c.ft;
+                    s.ft_cut += c.ft_cut;
+                }
+            }
         }
     }
     (worst / worst_r, broken)
@@ -1983,49 +2081,108 @@ type PairRun<'b> = (
     &'b [u64],
     &'b mut [ContactHistory],
     &'b mut [PairForce],
+    &'b mut [PairForce],
+    usize,
     f64,
     f64,
 );
 
-/// [`pair_loop`] for the sleepers' variant in use.
+/// [`pair_loop`] for the variant in use: with sleepers (which never
+/// scatters), or without, scattering into `sums` unless they are empty.
 #[inline(always)]
 fn pair_loop_for<'a>(
     sleepers: bool,
-    (bodies, keys, hist, out, dt, arm_cut): PairRun<'_>,
+    (bodies, keys, hist, out, sums, first, dt, arm_cut): PairRun<'_>,
     image: impl Fn(DVec2) -> DVec2,
     law_of: impl Fn(u16, u16) -> &'a LawCoefficients,
 ) -> (f64, usize) {
-    if sleepers {
-        pair_loop::<true>(bodies, keys, hist, out, dt, arm_cut, law_of, image)
-    } else {
-        pair_loop::<false>(bodies, keys, hist, out, dt, arm_cut, law_of, image)
+    let (b, k) = (bodies, keys);
+    match (sleepers, sums.is_empty()) {
+        (true, _) => {
+            pair_loop::<true, false>(b, k, hist, out, sums, first, dt, arm_cut, law_of, image)
+        }
+        (false, true) => {
+            pair_loop::<false, false>(b, k, hist, out, sums, first, dt, arm_cut, law_of, image)
+        }
+        (false, false) => {
+            pair_loop::<false, true>(b, k, hist, out, sums, first, dt, arm_cut, law_of, image)
+        }
     }
 }
 
-/// The pair forces on one particle in pair order: those where it is second
-/// (`col`, smaller pair indices), then those where it is first (`own`).
-/// Returns the force and the two parts of the torque, `Σ f_t` and `Σ f_t c`.
+/// Where a particle's pairs are: `col_pairs[col[0]..local]` from earlier
+/// parts and `col_pairs[local..col[1]]` from its own, where it is second;
+/// `own[0]..own[1]`, where it is first (see [`NeighbourList`]).
+#[derive(Clone, Copy)]
+struct PairRows<'l> {
+    col: &'l [u32],
+    local: u32,
+    own: &'l [u32],
+}
+
+impl<'l> PairRows<'l> {
+    fn of(list: &'l NeighbourList, p: usize) -> Self {
+        Self {
+            col: &list.col_start[p..p + 2],
+            local: list.col_local_start[p],
+            own: &list.row_start[p..p + 2],
+        }
+    }
+}
+
+/// The pair forces on a particle, gathered from the pair slots in the
+/// order the scattering pair loop sums them: [`own_part_sums`], and the
+/// pairs from earlier parts added to that by [`with_earlier_parts`].
 #[inline(always)]
-fn pair_sums(
-    list: &NeighbourList,
-    pf: &[PairForce],
-    col: &[u32],
-    own: &[u32],
-) -> (DVec2, f64, f64) {
-    let mut sum = DVec2::ZERO;
-    let (mut ft_sum, mut cut_sum) = (0.0, 0.0);
-    for &pair in &list.col_pairs[col[0] as usize..col[1] as usize] {
+fn pair_sums(col_pairs: &[u32], pf: &[PairForce], rows: PairRows<'_>) -> PairForce {
+    with_earlier_parts(col_pairs, pf, rows, own_part_sums(col_pairs, pf, rows))
+}
+
+/// The pair forces on a particle from the pairs of its own part, in pair
+/// order: those where it is second (smaller pair indices), then those
+/// where it is first. The force, `Σ f_t` and `Σ f_t c` (see [`PairForce`]).
+#[inline(always)]
+fn own_part_sums(col_pairs: &[u32], pf: &[PairForce], rows: PairRows<'_>) -> PairForce {
+    let mut sum = PairForce::default();
+    for &pair in &col_pairs[rows.local as usize..rows.col[1] as usize] {
         let c = &pf[pair as usize];
-        sum -= c.force;
-        ft_sum += c.ft;
-        cut_sum += c.ft_cut;
+        sum.force -= c.force;
+        sum.ft += c.ft;
+        sum.ft_cut += c.ft_cut;
     }
-    for c in &pf[own[0] as usize..own[1] as usize] {
-        sum += c.force;
-        ft_sum += c.ft;
-        cut_sum += c.ft_cut;
+    for c in &pf[rows.own[0] as usize..rows.own[1] as usize] {
+        sum.force += c.force;
+        sum.ft += c.ft;
+        sum.ft_cut += c.ft_cut;
     }
-    (sum, ft_sum, cut_sum)
+    sum
+}
+
+/// `own` (a particle's sums from its own part) with the pairs from earlier
+/// parts, where it is second, added: their sum in pair order, plus `own`.
+/// Most particles have none, and `own` is returned as it is.
+#[inline(always)]
+fn with_earlier_parts(
+    col_pairs: &[u32],
+    pf: &[PairForce],
+    rows: PairRows<'_>,
+    own: PairForce,
+) -> PairForce {
+    if rows.local == rows.col[0] {
+        return own;
+    }
+    let mut sum = PairForce::default();
+    for &pair in &col_pairs[rows.col[0] as usize..rows.local as usize] {
+        let c = &pf[pair as usize];
+        sum.force -= c.force;
+        sum.ft += c.ft;
+        sum.ft_cut += c.ft_cut;
+    }
+    PairForce {
+        force: sum.force + own.force,
+        ft: sum.ft + own.ft,
+        ft_cut: sum.ft_cut + own.ft_cut,
+    }
 }
 
 /// Run `work` on each part, in parallel when there is more than one, and
@@ -2036,8 +2193,8 @@ fn run_parts<P: Send, R: Send + Copy + Sync>(
     merge: impl Fn(R, R) -> R + Sync + Send,
     work: impl Fn(P) -> R + Sync + Send,
 ) -> R {
-    if parts.len() == 1 {
-        // One part: stay on this thread (no hand-over to the pool).
+    if parts.len() == 1 || rayon::current_num_threads() == 1 {
+        // One part or one worker: stay on this thread (no hand-over).
         parts.into_iter().map(work).fold(identity, merge)
     } else {
         parts.into_par_iter().map(work).reduce(|| identity, merge)

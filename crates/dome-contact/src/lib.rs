@@ -25,7 +25,8 @@
 //!
 //! Forces are computed in parallel with rayon and are bit-identical whatever
 //! the number of threads: pair forces go to a pair-indexed buffer, and each
-//! particle sums its pairs in a fixed order.
+//! particle sums its pairs in a fixed order, which depends on the neighbour
+//! list alone.
 //!
 //! ## Example: a disk dropped on the floor bounces back to e = 0.5
 //! ```

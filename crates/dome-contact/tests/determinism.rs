@@ -1,6 +1,7 @@
 //! Results do not depend on the number of threads: a 2,000-disk pile run
 //! for 1,000 steps on 1 and on 2 threads gives bit-identical states, and
-//! byte-identical serialized engines (checkpoints).
+//! byte-identical serialized engines (checkpoints). And the pair sums the
+//! parts scatter are the whole forces, those from other parts included.
 
 #![allow(clippy::unwrap_used)]
 
@@ -12,6 +13,11 @@ use dome_contact::{
 /// A loose polydisperse heap of 2,000 disks falling into a box, from a
 /// fixed-seed generator (xorshift), so that contacts form, slide and break.
 fn pile() -> Engine {
+    pile_damped(EngineConfig::default().local_damping)
+}
+
+/// [`pile`] with the local damping coefficient `local_damping`.
+fn pile_damped(local_damping: f64) -> Engine {
     let law = ContactLaw {
         normal_stiffness: 3.5e10,
         shear_stiffness: 1.0e10,
@@ -26,6 +32,7 @@ fn pile() -> Engine {
     let config = EngineConfig {
         time_step: TimeStep::Fraction(0.3),
         skin: 1.0,
+        local_damping,
         ..EngineConfig::default()
     };
     let mut e = Engine::new(config, ContactModel::uniform(law).unwrap()).unwrap();
@@ -149,4 +156,50 @@ fn serialized_engines_are_byte_identical_on_one_and_two_threads() {
         loaded.step().unwrap();
     }
     assert_eq!(state_of(&one), state_of(&loaded));
+}
+
+/// The pair loop sums each particle's pair forces as it goes, part by part,
+/// and the per-particle pass adds those from pairs of earlier parts. Over a
+/// step without local damping, every disk's change of velocity and of spin
+/// must be the step times the force and torque that `forces()` gathers
+/// from every contact: a pair from another part missed, or counted twice,
+/// is a whole contact force off.
+#[test]
+fn integrated_forces_are_every_contacts_on_a_list_of_several_parts() {
+    let mut e = pile_damped(0.0);
+    // Until the heap lands: a contact per disk at least.
+    let mut steps = 0;
+    while e.touching_contacts() < 2000 {
+        e.step().unwrap();
+        steps += 1;
+        assert!(steps < 20_000, "the heap never landed");
+    }
+    let pairs = e.neighbour_pairs().count();
+    assert!(pairs > 2 * 2048, "{pairs} pairs: one part only");
+    let before: Vec<(DVec2, f64)> = e
+        .particles()
+        .bodies()
+        .iter()
+        .map(|b| (b.velocity, b.angular_velocity))
+        .collect();
+    e.step().unwrap();
+    let dt = e.time_step().unwrap();
+    let (force, torque) = e.forces().unwrap();
+    let p = e.particles();
+    let mut worst = 0.0f64;
+    for (i, (b, &(v0, w0))) in p.bodies().iter().zip(&before).enumerate() {
+        let m = p.mass()[i];
+        let dv = b.velocity - v0;
+        let expected = dt * force[i] / m;
+        let scale = dt * (force[i].length() / m + 9.81) + 1e-300;
+        worst = worst.max((dv - expected).length() / scale);
+        let dw = b.angular_velocity - w0;
+        let expected_w = dt * torque[i] / p.inertia(i);
+        let scale_w = expected_w.abs() + dt * force[i].length() * b.radius / p.inertia(i) + 1e-300;
+        worst = worst.max((dw - expected_w).abs() / scale_w);
+    }
+    assert!(
+        worst < 1e-9,
+        "velocity change off the reported force by {worst:e} (relative)"
+    );
 }
