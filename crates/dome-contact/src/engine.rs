@@ -1038,14 +1038,29 @@ impl Engine {
 
     /// Estimate of the critical time step (s) for the current contacts.
     ///
-    /// Per particle, Gershgorin's bound on the largest eigenfrequency of the
-    /// mass-normalised stiffness: `ω_i² = Σ_c k_c (1/m_i + 1/√(m_i m_j))`
-    /// (walls: `k_c/m_i`), with `k_c = max(k_n, 3 k_s)` since a disk's
-    /// contact point is three times as mobile tangentially as its centre
-    /// (`1/m + R²/I = 3/m`). A particle without contacts counts one contact
-    /// with a twin of itself. Then `Δt_crit = min_i (2/ω_i)(√(1+ζ²) − ζ)`,
-    /// `ζ` the largest normal damping ratio of its contacts. Exact for two
-    /// equal disks and for a disk on a wall.
+    /// Per particle, a block form of Gershgorin's bound on the largest
+    /// eigenvalue of the mass-normalised stiffness, with each disk's three
+    /// degrees of freedom (x, y and the rotation, scaled by `√I`) kept
+    /// together: `ω_i² ≤ λ_max(D_i) + Σ_c k_c/√(m_i m_j)`, where `D_i` is the
+    /// disk's own 3 × 3 block (each contact's normal spring along `n/√m_i`,
+    /// its shear spring along `(t/√m_i, R_i/√I_i)`) and `k_c = max(k_n, 3 k_s)`
+    /// the norm of a contact's coupling block (a disk's contact point is three
+    /// times as mobile tangentially as its centre, `1/m + R²/I = 3/m`). Walls
+    /// add to `D_i` only. The block's largest eigenvalue is below the plain
+    /// row sum `Σ_c k_c/m_i` as soon as a disk's contacts point different
+    /// ways (by 1.1 × in the step on a dense talus); for one contact it is the
+    /// same. A particle without contacts counts one contact with a twin of
+    /// itself.
+    ///
+    /// Then `Δt_crit = min_i (2/ω'_i)(√(1+ζ'²) − ζ')` with `ω'² = (1+α) ω_i²`
+    /// and `ζ' = √(1+α) ζ`: `ζ` the largest normal damping ratio of its
+    /// contacts, `α` the local damping ([`EngineConfig::local_damping`]). In
+    /// the mode that limits central differences every velocity component
+    /// flips sign each step against its force, so `F − α|F| sign(v)` is
+    /// `(1+α) F` there: local damping stiffens the fastest mode by `1 + α`
+    /// and lowers the stable step by `√(1+α)` (1.30 × at the default 0.7).
+    /// Exact for two equal disks, a disk on a wall and a chain between walls
+    /// (`tests/stability.rs`, with and without local damping).
     pub fn critical_time_step(&mut self) -> f64 {
         self.critical_time_step_with(&())
     }
@@ -1059,23 +1074,44 @@ impl Engine {
         let n = self.particles.len();
         let bodies = &self.particles.body;
         let mass = &self.particles.mass;
-        let mut omega2 = vec![0.0f64; n];
+        let inv_inertia = &self.particles.inv_inertia;
+        let mut own = vec![StiffnessBlock::default(); n];
+        let mut coupling = vec![0.0f64; n];
         let mut zeta = vec![0.0f64; n];
         let mut touched = vec![false; n];
+        // A disk's mass-normalised displacements of a contact point, per unit
+        // normal and shear stretch: `n/√m` and `(t/√m, R/√I)`.
+        let arms = |i: usize, n: DVec2| {
+            let sm = 1.0 / mass[i].sqrt();
+            let t = n.perp();
+            (
+                [n.x * sm, n.y * sm, 0.0],
+                [t.x * sm, t.y * sm, bodies[i].radius * inv_inertia[i].sqrt()],
+            )
+        };
         for &key in &self.list.keys {
             let (i, j) = unpack(key);
             let (p, q) = (&bodies[i], &bodies[j]);
             let reach = p.radius + q.radius;
-            if separation(self.config.period_x, p.position, q.position).length_squared()
-                >= reach * reach
-            {
+            let d = separation(self.config.period_x, p.position, q.position);
+            let r2 = d.length_squared();
+            if r2 >= reach * reach {
                 continue;
             }
             let law = self.model.law(p.material as usize, q.material as usize);
-            let k = law.normal_stiffness.max(3.0 * law.shear_stiffness);
-            let cross = 1.0 / (mass[i] * mass[j]).sqrt();
-            omega2[i] += k * (1.0 / mass[i] + cross);
-            omega2[j] += k * (1.0 / mass[j] + cross);
+            let (kn, ks) = (law.normal_stiffness, law.shear_stiffness);
+            // Coincident centres: any direction bounds as well as another.
+            let normal = if r2 > 0.0 { d / r2.sqrt() } else { DVec2::X };
+            for (k, sign) in [(i, 1.0), (j, -1.0)] {
+                let (along, across) = arms(k, sign * normal);
+                own[k].add(along, kn);
+                own[k].add(across, ks);
+            }
+            let (tan_i, tan_j) = (arms(i, normal).1, arms(j, normal).1);
+            let norm = |a: [f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+            let cross = (kn / (mass[i] * mass[j]).sqrt()).max(ks * norm(tan_i) * norm(tan_j));
+            coupling[i] += cross;
+            coupling[j] += cross;
             let meff = mass[i] * mass[j] / (mass[i] + mass[j]);
             let z = law.normal_damping_ratio(meff);
             zeta[i] = zeta[i].max(z);
@@ -1086,13 +1122,22 @@ impl Engine {
         for &key in &self.list.wall_keys {
             let (i, s) = unpack(key);
             let p = &bodies[i];
-            if self.segments[s].distance(p.position) >= p.radius {
+            let segment = &self.segments[s];
+            let Some(c) = segment.closest_point(p.position) else {
+                continue;
+            };
+            let d = c - p.position;
+            let r2 = d.length_squared();
+            if r2 >= p.radius * p.radius {
                 continue;
             }
             let law = self
                 .model
-                .law(p.material as usize, self.segments[s].material as usize);
-            omega2[i] += law.normal_stiffness.max(3.0 * law.shear_stiffness) / mass[i];
+                .law(p.material as usize, segment.material as usize);
+            let normal = if r2 > 0.0 { d / r2.sqrt() } else { DVec2::Y };
+            let (along, across) = arms(i, normal);
+            own[i].add(along, law.normal_stiffness);
+            own[i].add(across, law.shear_stiffness);
             zeta[i] = zeta[i].max(law.normal_damping_ratio(mass[i]));
             touched[i] = true;
         }
@@ -1111,15 +1156,19 @@ impl Engine {
             hook.add_stiffness(&view, &mut hook_omega2, &mut hook_rate);
         }
         let implicit = H::ADDS_FORCES && hook.damping().is_some();
+        let alpha = self.config.local_damping;
         (0..n)
             .map(|i| {
                 if touched[i] {
-                    let w2 = omega2[i] + hook_omega2[i];
+                    // The hook's part is its own row sum, which bounds its
+                    // block's eigenvalue and couplings together.
+                    let w2 = own[i].largest_eigenvalue() + coupling[i] + hook_omega2[i];
                     if implicit {
                         // See `DampingBlock`: the springs' limit holds.
-                        step_limit(w2, zeta[i])
+                        damped_step_limit(w2, zeta[i], alpha)
                     } else {
-                        step_limit(w2, zeta[i].max(hook_rate[i] / (2.0 * w2.sqrt())))
+                        let z = zeta[i].max(hook_rate[i] / (2.0 * w2.sqrt()));
+                        damped_step_limit(w2, z, alpha)
                     }
                 } else {
                     self.lone_critical_step(i, hook_omega2[i], hook_rate[i], implicit)
@@ -1131,10 +1180,11 @@ impl Engine {
     /// Critical step of particle `i` as if it touched one twin of itself
     /// with the stiffest law its material has, besides the hook's springs
     /// (`omega2`, 1/s²) and dashpots (`rate`, Σ c/m in 1/s; left out if
-    /// `implicit`).
+    /// `implicit`), under the engine's local damping.
     fn lone_critical_step(&self, i: usize, omega2: f64, rate: f64, implicit: bool) -> f64 {
         let m = self.particles.mass[i];
         let mat = self.particles.body[i].material as usize;
+        let alpha = self.config.local_damping;
         (0..self.model.materials())
             .map(|o| {
                 let law = self.model.law(mat, o);
@@ -1142,9 +1192,9 @@ impl Engine {
                 let w2 = 2.0 * k / m + omega2;
                 let zeta = law.normal_damping_ratio(0.5 * m);
                 if implicit {
-                    step_limit(w2, zeta)
+                    damped_step_limit(w2, zeta, alpha)
                 } else {
-                    step_limit(w2, zeta.max(rate / (2.0 * w2.sqrt())))
+                    damped_step_limit(w2, zeta.max(rate / (2.0 * w2.sqrt())), alpha)
                 }
             })
             .fold(f64::INFINITY, f64::min)
@@ -2282,6 +2332,63 @@ fn wall_contact(
 /// damped oscillator.
 fn step_limit(omega2: f64, zeta: f64) -> f64 {
     2.0 / omega2.sqrt() * ((1.0 + zeta * zeta).sqrt() - zeta)
+}
+
+/// [`step_limit`] under PFC local damping `alpha`, which in the limiting
+/// mode (every velocity component flipping sign each step against its
+/// force) multiplies the whole force, springs and dashpots, by `1 + alpha`:
+/// `ω² → (1+α) ω²`, `ζ → √(1+α) ζ`. Checked against the iteration of one
+/// damped oscillator to four digits for α up to 0.7 and ζ up to 0.5.
+fn damped_step_limit(omega2: f64, zeta: f64, alpha: f64) -> f64 {
+    let gain = 1.0 + alpha;
+    step_limit(gain * omega2, gain.sqrt() * zeta)
+}
+
+/// The symmetric 3 × 3 block of one disk's own degrees of freedom in the
+/// mass-normalised stiffness (x, y, rotation), summed from rank-one springs.
+#[derive(Debug, Clone, Copy, Default)]
+struct StiffnessBlock {
+    /// `xx, xy, xθ, yy, yθ, θθ` (1/s²).
+    entries: [f64; 6],
+}
+
+impl StiffnessBlock {
+    /// Add the spring `k a aᵀ` (`k` in N/m, `a` in 1/√kg).
+    fn add(&mut self, a: [f64; 3], k: f64) {
+        let e = &mut self.entries;
+        e[0] += k * a[0] * a[0];
+        e[1] += k * a[0] * a[1];
+        e[2] += k * a[0] * a[2];
+        e[3] += k * a[1] * a[1];
+        e[4] += k * a[1] * a[2];
+        e[5] += k * a[2] * a[2];
+    }
+
+    /// The largest eigenvalue (1/s²), by the trigonometric solution of the
+    /// characteristic cubic; never below the largest diagonal entry (as the
+    /// true one is not), nor above the trace (the block is positive
+    /// semi-definite), so that rounding cannot loosen the bound much.
+    fn largest_eigenvalue(&self) -> f64 {
+        let [a, b, c, d, e, f] = self.entries;
+        let trace = a + d + f;
+        let diagonal = a.max(d).max(f);
+        let off = b * b + c * c + e * e;
+        if off == 0.0 {
+            return diagonal;
+        }
+        let q = trace / 3.0;
+        let p = (((a - q).powi(2) + (d - q).powi(2) + (f - q).powi(2) + 2.0 * off) / 6.0).sqrt();
+        let (a, d, f) = ((a - q) / p, (d - q) / p, (f - q) / p);
+        let (b, c, e) = (b / p, c / p, e / p);
+        let det = a * (d * f - e * e) - b * (b * f - e * c) + c * (b * e - d * c);
+        let phi = (0.5 * det).clamp(-1.0, 1.0).acos() / 3.0;
+        let largest = q + 2.0 * p * phi.cos();
+        if largest.is_finite() {
+            largest.max(diagonal).min(trace)
+        } else {
+            trace
+        }
+    }
 }
 
 /// Sign with `sign0(0) = 0` (f64::signum gives ±1 at zero).

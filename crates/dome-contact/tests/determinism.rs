@@ -28,9 +28,11 @@ fn pile_damped(local_damping: f64) -> Engine {
         bond: None,
     };
     // A wide skin over staggered rows: enough candidate pairs (over
-    // 2 × 2,048) that the passes split in parts on two threads.
+    // 2 × 2,048) that the passes split in parts on two threads. The step,
+    // 0.45 of an estimate that counts the local damping, moves the pile
+    // far enough in 1,000 steps to rebuild its list.
     let config = EngineConfig {
-        time_step: TimeStep::Fraction(0.3),
+        time_step: TimeStep::Fraction(0.45),
         skin: 1.0,
         local_damping,
         ..EngineConfig::default()

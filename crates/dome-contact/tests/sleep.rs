@@ -11,7 +11,7 @@ use dome_contact::{
     Wall,
 };
 
-/// A settled layer of 3 rows of 10 disks on a floor, at rest.
+/// A settled layer of 3 rows of 10 disks in a box, at rest.
 fn settled_layer() -> Engine {
     let law = ContactLaw {
         normal_stiffness: 1.0e8,
@@ -28,9 +28,15 @@ fn settled_layer() -> Engine {
         ..EngineConfig::default()
     };
     let mut e = Engine::new(config, ContactModel::uniform(law).unwrap()).unwrap();
-    e.add_wall(Wall::segment(
-        DVec2::new(-100.0, 0.0),
-        DVec2::new(100.0, 0.0),
+    // A box: on an open floor the rows roll apart (nothing resists
+    // rolling) and the layer never comes to rest.
+    e.add_wall(Wall::polyline(
+        vec![
+            DVec2::new(-1.0, 10.0),
+            DVec2::new(-1.0, 0.0),
+            DVec2::new(20.0, 0.0),
+            DVec2::new(20.0, 10.0),
+        ],
         0,
     ))
     .unwrap();

@@ -2,6 +2,8 @@
 //! wall–disk–disk–wall, whose critical step 2/√(3k/m) the estimate gives
 //! exactly. At 0.9 × it stays bounded; at 1.5 × and 3 × the run ends with
 //! the blow-up error; a fixed step above the limit is refused up front.
+//! PFC local damping `α` lowers the limit by `√(1+α)`, and the estimate
+//! counts it; on random clusters the estimate never exceeds the true limit.
 
 #![allow(clippy::unwrap_used)]
 
@@ -15,6 +17,11 @@ const KN: f64 = 3.5e10;
 const R: f64 = 1.5;
 
 fn chain(time_step: TimeStep) -> Engine {
+    chain_damped(time_step, 0.0)
+}
+
+/// The chain with PFC local damping `alpha`, set moving at 1 mm/s.
+fn chain_damped(time_step: TimeStep, alpha: f64) -> Engine {
     let law = ContactLaw {
         normal_stiffness: KN,
         shear_stiffness: 0.0,
@@ -23,7 +30,7 @@ fn chain(time_step: TimeStep) -> Engine {
     };
     let config = EngineConfig {
         gravity: DVec2::ZERO,
-        local_damping: 0.0,
+        local_damping: alpha,
         time_step,
         ..EngineConfig::default()
     };
@@ -44,7 +51,7 @@ fn chain(time_step: TimeStep) -> Engine {
     .unwrap();
     e.add_particle(
         ParticleSpec::new(DVec2::new(-R + 0.5 * squeeze, 0.0), R, 2500.0)
-            .with_velocity(DVec2::new(1e-6, 0.0)),
+            .with_velocity(DVec2::new(if alpha > 0.0 { 1e-3 } else { 1e-6 }, 0.0)),
     )
     .unwrap();
     e.add_particle(ParticleSpec::new(
@@ -134,4 +141,206 @@ fn a_fixed_step_above_the_limit_is_refused_before_running() {
         e.resolve_time_step(),
         Err(ContactError::UnstableTimeStep { .. })
     ));
+}
+
+/// The chain's exact limit under local damping `alpha`: in the mode that
+/// limits central differences both disks' velocities flip sign each step
+/// against their forces, so `F − α|F| sign(v)` is `(1+α) F` there.
+fn exact_damped_critical_step(alpha: f64) -> f64 {
+    exact_critical_step() / (1.0 + alpha).sqrt()
+}
+
+#[test]
+fn the_estimate_counts_the_local_damping() {
+    for alpha in [0.3, 0.7] {
+        let mut e = chain_damped(TimeStep::Fraction(0.5), alpha);
+        let estimate = e.critical_time_step();
+        let exact = exact_damped_critical_step(alpha);
+        assert!(
+            (estimate / exact - 1.0).abs() < 1e-12,
+            "{alpha}: {estimate} against {exact}"
+        );
+    }
+}
+
+/// The chain's largest speed over its last 1,000 of `steps` steps at `dt`.
+fn late_speed(alpha: f64, dt: f64, steps: usize) -> f64 {
+    let mut e = chain_damped(TimeStep::Unchecked(dt), alpha);
+    let mut fastest = 0.0f64;
+    for k in 0..steps {
+        e.step().unwrap();
+        if k + 1000 >= steps {
+            let v = e.particles().bodies()[0].velocity.x.abs();
+            fastest = fastest.max(v);
+        }
+    }
+    fastest
+}
+
+#[test]
+fn local_damping_lowers_the_limit_by_the_root_of_one_plus_alpha() {
+    // From 1 mm/s: just below the damped limit the damping takes the motion
+    // out; just above it, the fastest mode grows until the contacts open
+    // and close each step and the disks ring at tens of m/s. The ringing
+    // saturates (the overlaps stay below the bound, the energy stops
+    // doubling), so the blow-up checks need not see it: the estimate must.
+    // Without the damping the same steps are stable (the undamped limit is
+    // 1.30 × higher at α = 0.7).
+    for alpha in [0.3, 0.7] {
+        let limit = exact_damped_critical_step(alpha);
+        let below = late_speed(alpha, 0.97 * limit, 20_000);
+        let above = late_speed(alpha, 1.03 * limit, 20_000);
+        assert!(below < 1e-6, "{alpha}: {below} m/s at 0.97 of the limit");
+        assert!(above > 1.0, "{alpha}: {above} m/s at 1.03 of the limit");
+        let undamped = late_speed(0.0, 1.03 * limit, 20_000);
+        assert!(undamped < 1e-3, "{undamped} m/s without the damping");
+    }
+    // And a fixed step past it is refused, though under the undamped limit.
+    let dt = 0.9 * exact_critical_step();
+    let mut e = chain_damped(TimeStep::Fixed(dt), 0.7);
+    assert!(matches!(
+        e.step(),
+        Err(StepError::Invalid(ContactError::UnstableTimeStep { .. }))
+    ));
+}
+
+/// A spring: its stiffness (N/m) and its stretch per unit displacement of
+/// each degree of freedom it moves, as `(disk, 0 x | 1 y | 2 rotation,
+/// coefficient)`.
+type Spring = (f64, Vec<(usize, usize, f64)>);
+
+/// The largest eigenvalue (1/s²) of the mass-normalised stiffness of the
+/// engine's touching contacts and walls (x, y and the rotation scaled by
+/// √I per disk), by power iteration on the assembled matrix.
+fn largest_eigenvalue(e: &Engine, kn: f64, ks: f64, walls: &[(DVec2, DVec2)]) -> f64 {
+    let b = e.particles().bodies();
+    let n = b.len();
+    let m = e.particles().mass();
+    let scale = |i: usize, k: usize| {
+        if k == 2 {
+            1.0 / e.particles().inertia(i).sqrt()
+        } else {
+            1.0 / m[i].sqrt()
+        }
+    };
+    let mut springs: Vec<Spring> = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            let d = b[j].position - b[i].position;
+            if d.length() >= b[i].radius + b[j].radius {
+                continue;
+            }
+            let (nn, t) = (d.normalize(), d.normalize().perp());
+            springs.push((
+                kn,
+                vec![(i, 0, -nn.x), (i, 1, -nn.y), (j, 0, nn.x), (j, 1, nn.y)],
+            ));
+            springs.push((
+                ks,
+                vec![
+                    (i, 0, t.x),
+                    (i, 1, t.y),
+                    (i, 2, b[i].radius),
+                    (j, 0, -t.x),
+                    (j, 1, -t.y),
+                    (j, 2, b[j].radius),
+                ],
+            ));
+        }
+        for &(p, q) in walls {
+            let along = (q - p).normalize();
+            let c = p + along * (b[i].position - p).dot(along);
+            let d = c - b[i].position;
+            if d.length() >= b[i].radius {
+                continue;
+            }
+            let (nn, t) = (d.normalize(), d.normalize().perp());
+            springs.push((kn, vec![(i, 0, nn.x), (i, 1, nn.y)]));
+            springs.push((ks, vec![(i, 0, t.x), (i, 1, t.y), (i, 2, b[i].radius)]));
+        }
+    }
+    let mut u: Vec<f64> = (0..3 * n)
+        .map(|k| (k as f64 * 0.618_034).fract() - 0.5)
+        .collect();
+    let mut lambda = 0.0;
+    for _ in 0..3000 {
+        let norm = u.iter().map(|x| x * x).sum::<f64>().sqrt();
+        u.iter_mut().for_each(|x| *x /= norm);
+        let mut y = vec![0.0; 3 * n];
+        for (k, terms) in &springs {
+            let stretch: f64 = terms
+                .iter()
+                .map(|&(i, d, c)| c * scale(i, d) * u[3 * i + d])
+                .sum();
+            for &(i, d, c) in terms {
+                y[3 * i + d] += k * stretch * c * scale(i, d);
+            }
+        }
+        lambda = y.iter().zip(&u).map(|(a, b)| a * b).sum();
+        u = y;
+    }
+    lambda
+}
+
+#[test]
+fn the_estimate_never_exceeds_the_limit_on_random_clusters() {
+    // Random polydisperse clusters settled into a box under local damping
+    // and no dashpots, so that the limit is 2/√((1+α) λ_max): the estimate
+    // stays below it, and not far below.
+    let (kn, ks) = (1.0e9, 4.0e8);
+    let walls = [
+        (DVec2::new(0.0, 0.0), DVec2::new(12.0, 0.0)),
+        (DVec2::new(0.0, 0.0), DVec2::new(0.0, 30.0)),
+        (DVec2::new(12.0, 0.0), DVec2::new(12.0, 30.0)),
+    ];
+    let mut state = 0x2545_F491_4F6C_DD1Du64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut ratios = Vec::new();
+    for _ in 0..6 {
+        let law = ContactLaw {
+            normal_stiffness: kn,
+            shear_stiffness: ks,
+            friction: 0.5,
+            ..ContactLaw::default()
+        };
+        let config = EngineConfig {
+            local_damping: 0.7,
+            time_step: TimeStep::Fraction(0.5),
+            ..EngineConfig::default()
+        };
+        let mut e = Engine::new(config, ContactModel::uniform(law).unwrap()).unwrap();
+        for &(p, q) in &walls {
+            e.add_wall(Wall::segment(p, q, 0)).unwrap();
+        }
+        for k in 0..24 {
+            let r = 0.8 + 0.4 * uniform();
+            let x = 1.5 + 3.0 * (k % 4) as f64 + 0.3 * uniform();
+            let y = 1.2 + 2.2 * (k / 4) as f64;
+            e.add_particle(
+                ParticleSpec::new(DVec2::new(x, y), r, 2500.0)
+                    .with_velocity(DVec2::new(uniform() - 0.5, -1.0)),
+            )
+            .unwrap();
+        }
+        e.run(20_000).unwrap();
+        let estimate = e.critical_time_step();
+        let limit = 2.0 / (1.7 * largest_eigenvalue(&e, kn, ks, &walls)).sqrt();
+        assert!(
+            e.touching_contacts() > 20,
+            "{} contacts",
+            e.touching_contacts()
+        );
+        assert!(
+            estimate <= limit * (1.0 + 1e-9),
+            "estimate {estimate} above the limit {limit}"
+        );
+        ratios.push(limit / estimate);
+    }
+    eprintln!("limit over estimate: {ratios:?}");
+    assert!(ratios.iter().all(|&r| r < 2.0), "{ratios:?}");
 }

@@ -343,13 +343,15 @@ impl StepControl {
 pub struct RunSettings {
     /// Simulated duration (s).
     pub duration: f64,
-    /// Time step as a fraction of the critical step (bonds included).
+    /// Time step as a fraction of the critical step (bonds and the local
+    /// damping included: `local_damping` α lowers it by `√(1+α)`).
     pub time_step_fraction: f64,
     /// Whether the step is kept or follows the critical step as the dome
     /// grows (`"fixed"`, the default, or `"adaptive"`).
     #[serde(default, skip_serializing_if = "StepControl::is_fixed")]
     pub time_step_control: StepControl,
-    /// PFC local damping coefficient.
+    /// PFC local damping coefficient α (`F ← F − α|F| sign(v)`); it also
+    /// lowers the critical step by `√(1+α)`.
     pub local_damping: f64,
     /// Inertial mass over true mass (≥ 1). Gravity is divided by it, so
     /// weights and stresses are unchanged; only inertia grows, which lets the
