@@ -20,7 +20,8 @@ fn chain(time_step: TimeStep) -> Engine {
     chain_damped(time_step, 0.0)
 }
 
-/// The chain with PFC local damping `alpha`, set moving at 1 mm/s.
+/// The chain with PFC local damping `alpha`, set moving at 1 mm/s (with
+/// damping; at 1 µm/s without, as the undamped tests always were).
 fn chain_damped(time_step: TimeStep, alpha: f64) -> Engine {
     let law = ContactLaw {
         normal_stiffness: KN,
