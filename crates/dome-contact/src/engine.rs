@@ -1163,13 +1163,13 @@ impl Engine {
                     // The hook's part is its own row sum, which bounds its
                     // block's eigenvalue and couplings together.
                     let w2 = own[i].largest_eigenvalue() + coupling[i] + hook_omega2[i];
-                    if implicit {
-                        // See `DampingBlock`: the springs' limit holds.
-                        damped_step_limit(w2, zeta[i], alpha)
+                    // Implicit dashpots leave the springs' limit (`DampingBlock`).
+                    let z = if implicit {
+                        zeta[i]
                     } else {
-                        let z = zeta[i].max(hook_rate[i] / (2.0 * w2.sqrt()));
-                        damped_step_limit(w2, z, alpha)
-                    }
+                        zeta[i].max(hook_rate[i] / (2.0 * w2.sqrt()))
+                    };
+                    damped_step_limit(w2, z, alpha)
                 } else {
                     self.lone_critical_step(i, hook_omega2[i], hook_rate[i], implicit)
                 }
@@ -1191,11 +1191,12 @@ impl Engine {
                 let k = law.normal_stiffness.max(3.0 * law.shear_stiffness);
                 let w2 = 2.0 * k / m + omega2;
                 let zeta = law.normal_damping_ratio(0.5 * m);
-                if implicit {
-                    damped_step_limit(w2, zeta, alpha)
+                let z = if implicit {
+                    zeta
                 } else {
-                    damped_step_limit(w2, zeta.max(rate / (2.0 * w2.sqrt())), alpha)
-                }
+                    zeta.max(rate / (2.0 * w2.sqrt()))
+                };
+                damped_step_limit(w2, z, alpha)
             })
             .fold(f64::INFINITY, f64::min)
     }
@@ -2367,7 +2368,8 @@ impl StiffnessBlock {
     /// The largest eigenvalue (1/s²), by the trigonometric solution of the
     /// characteristic cubic; never below the largest diagonal entry (as the
     /// true one is not), nor above the trace (the block is positive
-    /// semi-definite), so that rounding cannot loosen the bound much.
+    /// semi-definite): rounding cannot take it outside what the true value
+    /// obeys.
     fn largest_eigenvalue(&self) -> f64 {
         let [a, b, c, d, e, f] = self.entries;
         let trace = a + d + f;
