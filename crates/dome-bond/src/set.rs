@@ -553,7 +553,7 @@ impl ForceHook for BondSet {
             self.core_pairs_version = Some(view.pair_list_version);
         }
         let core_pairs = std::mem::take(&mut self.core_pairs);
-        if self.reforming.interval > 0 && self.steps % self.reforming.interval == 0 {
+        if self.reforming.interval > 0 && self.steps.is_multiple_of(self.reforming.interval) {
             self.form(
                 bodies,
                 view.period_x,

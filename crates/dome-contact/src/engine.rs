@@ -24,6 +24,7 @@
 use glam::DVec2;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use wide::f64x4;
 
 use crate::broad::{pack, unpack, BroadPhase, NeighbourList};
 use crate::error::{finite, non_negative, positive, BlowUp, BlowUpQuantity, ContactError};
@@ -1445,7 +1446,7 @@ impl Engine {
             self.list_stale = true;
         }
         // 4. kinetic-energy growth.
-        if self.steps % limits.energy_check_interval == 0 {
+        if self.steps.is_multiple_of(limits.energy_check_interval) {
             let e = self.kinetic_energy_deterministic();
             if !e.is_finite() {
                 return Err(self.non_finite_error().into());
@@ -2062,7 +2063,8 @@ const SCATTER_FROM_PARTICLES: usize = 2000;
 /// branch predictor cannot learn. So each block of pairs is done in two
 /// stages: a branch-free sweep marks the touching (or bonded) pairs and
 /// clears the ones that just parted, then the contact law runs on the marked
-/// pairs only.
+/// pairs only, [`LANES`] at a time in SIMD registers ([`contacts_at_once`];
+/// the same numbers as one at a time).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn pair_loop<'a, const SLEEPERS: bool, const SCATTER: bool>(
@@ -2111,57 +2113,258 @@ fn pair_loop<'a, const SLEEPERS: bool, const SCATTER: bool>(
                 *slot = PairForce::default();
             }
         }
-        for &k in &marked[..count] {
-            let k = k as usize;
-            let (Some(&key), Some(h), Some(slot)) = (keys.get(k), hist.get_mut(k), out.get_mut(k))
-            else {
+        // The touching pairs `LANES` at a time, one in each lane of the
+        // SIMD registers (the same operations as one at a time, so the same
+        // numbers); a group where a pair is bonded, or just touches, takes
+        // the one-at-a-time path.
+        let mut groups = marked[..count].chunks_exact(LANES);
+        for group in &mut groups {
+            let k: [usize; LANES] = std::array::from_fn(|l| group[l] as usize);
+            let ij: [(usize, usize); LANES] = std::array::from_fn(|l| unpack(keys[k[l]]));
+            let p: [&Body; LANES] = std::array::from_fn(|l| &bodies[ij[l].0]);
+            let q: [&Body; LANES] = std::array::from_fn(|l| &bodies[ij[l].1]);
+            let at_once = if k.iter().any(|&k| hist[k].bonded) {
+                None
+            } else {
+                contacts_at_once(
+                    p,
+                    q,
+                    std::array::from_fn(|l| image(q[l].position - p[l].position)),
+                    std::array::from_fn(|l| law_of(p[l].material, q[l].material)),
+                    std::array::from_fn(|l| hist[k[l]].shear),
+                    dt,
+                    arm_cut,
+                )
+            };
+            let Some((forces, overlaps, springs)) = at_once else {
+                for k in k {
+                    broken += one_contact::<SCATTER>(
+                        k,
+                        bodies,
+                        keys,
+                        hist,
+                        out,
+                        sums,
+                        first,
+                        dt,
+                        arm_cut,
+                        &law_of,
+                        &image,
+                        &mut worst,
+                        &mut worst_r,
+                    ) as usize;
+                }
                 continue;
             };
-            let (i, j) = unpack(key);
-            let (p, q) = (&bodies[i], &bodies[j]);
-            let d = image(q.position - p.position);
-            h.loaded = true;
-            let r = d.length();
-            // One division for both components.
-            let n = d * (1.0 / r);
-            let overlap = p.radius + q.radius - r;
-            let min_r = p.radius.min(q.radius);
-            if overlap * worst_r > worst * min_r {
-                (worst, worst_r) = (overlap, min_r);
-            }
-            let vrel = p.velocity - q.velocity;
-            let t = n.perp();
-            let vn = vrel.dot(n);
-            let cut = arm_cut * overlap;
-            let vt = vrel.dot(t)
-                + p.angular_velocity * (p.radius - cut)
-                + q.angular_velocity * (q.radius - cut);
-            let meff = 1.0 / (p.inv_mass + q.inv_mass);
-            let (fnorm, ft, b) =
-                contact_kernel(law_of(p.material, q.material), overlap, vn, vt, meff, dt, h);
-            broken += b as usize;
-            let c = PairForce {
-                force: ft * t - fnorm * n,
-                ft,
-                ft_cut: ft * cut,
-            };
-            *slot = c;
-            if SCATTER {
-                // `i` is in the part; `j` (above `i`) may be past its end.
-                if let Some(s) = sums.get_mut(i.wrapping_sub(first)) {
-                    s.force += c.force;
-                    s.ft += c.ft;
-                    s.ft_cut += c.ft_cut;
+            for l in 0..LANES {
+                // Radii are finite and positive: no NaN for `min` to order.
+                let min_r = if p[l].radius < q[l].radius {
+                    p[l].radius
+                } else {
+                    q[l].radius
+                };
+                if overlaps[l] * worst_r > worst * min_r {
+                    (worst, worst_r) = (overlaps[l], min_r);
                 }
-                if let Some(s) = sums.get_mut(j.wrapping_sub(first)) {
-                    s.force -= c.force;
-                    s.ft += c.ft;
-                    s.ft_cut += c.ft_cut;
+                let h = &mut hist[k[l]];
+                h.loaded = true;
+                h.shear = springs[l];
+                out[k[l]] = forces[l];
+                if SCATTER {
+                    scatter_pair(sums, ij[l].0, ij[l].1, first, forces[l]);
                 }
             }
         }
+        for &k in groups.remainder() {
+            broken += one_contact::<SCATTER>(
+                k as usize,
+                bodies,
+                keys,
+                hist,
+                out,
+                sums,
+                first,
+                dt,
+                arm_cut,
+                &law_of,
+                &image,
+                &mut worst,
+                &mut worst_r,
+            ) as usize;
+        }
     }
     (worst / worst_r, broken)
+}
+
+/// Add a pair's force to its two particles' sums (the first body gets
+/// `force`, the second `-force`), where they are in the part from `first`.
+#[inline(always)]
+fn scatter_pair(sums: &mut [PairForce], i: usize, j: usize, first: usize, c: PairForce) {
+    // `i` is in the part; `j` (above `i`) may be past its end.
+    if let Some(s) = sums.get_mut(i.wrapping_sub(first)) {
+        s.force += c.force;
+        s.ft += c.ft;
+        s.ft_cut += c.ft_cut;
+    }
+    if let Some(s) = sums.get_mut(j.wrapping_sub(first)) {
+        s.force -= c.force;
+        s.ft += c.ft;
+        s.ft_cut += c.ft_cut;
+    }
+}
+
+/// One touching (or bonded) pair `k` of the block, one at a time: its
+/// force into its slot (and the sums if `SCATTER`), its history updated,
+/// the largest overlap ratio kept in `worst / worst_r`. Whether its contact
+/// bond broke.
+#[inline(always)]
+fn one_contact<'a, const SCATTER: bool>(
+    k: usize,
+    bodies: &[Body],
+    keys: &[u64],
+    hist: &mut [ContactHistory],
+    out: &mut [PairForce],
+    sums: &mut [PairForce],
+    first: usize,
+    dt: f64,
+    arm_cut: f64,
+    law_of: &impl Fn(u16, u16) -> &'a LawCoefficients,
+    image: &impl Fn(DVec2) -> DVec2,
+    worst: &mut f64,
+    worst_r: &mut f64,
+) -> bool {
+    let (Some(&key), Some(h), Some(slot)) = (keys.get(k), hist.get_mut(k), out.get_mut(k)) else {
+        return false;
+    };
+    let (i, j) = unpack(key);
+    let (p, q) = (&bodies[i], &bodies[j]);
+    let d = image(q.position - p.position);
+    h.loaded = true;
+    let r = d.length();
+    // One division for both components.
+    let n = d * (1.0 / r);
+    let overlap = p.radius + q.radius - r;
+    let min_r = p.radius.min(q.radius);
+    if overlap * *worst_r > *worst * min_r {
+        (*worst, *worst_r) = (overlap, min_r);
+    }
+    let vrel = p.velocity - q.velocity;
+    let t = n.perp();
+    let vn = vrel.dot(n);
+    let cut = arm_cut * overlap;
+    let vt =
+        vrel.dot(t) + p.angular_velocity * (p.radius - cut) + q.angular_velocity * (q.radius - cut);
+    let meff = 1.0 / (p.inv_mass + q.inv_mass);
+    let (fnorm, ft, broke) =
+        contact_kernel(law_of(p.material, q.material), overlap, vn, vt, meff, dt, h);
+    let c = PairForce {
+        force: ft * t - fnorm * n,
+        ft,
+        ft_cut: ft * cut,
+    };
+    *slot = c;
+    if SCATTER {
+        scatter_pair(sums, i, j, first, c);
+    }
+    broke
+}
+
+/// Pairs evaluated at once by [`contacts_at_once`], one per SIMD lane.
+const LANES: usize = 4;
+
+/// A SIMD register of `LANES` f64.
+type Lanes = f64x4;
+
+/// One value per pair, packed into a register.
+#[inline(always)]
+fn lanes<T>(items: &[T; LANES], value: impl Fn(&T) -> f64) -> Lanes {
+    Lanes::from_array(std::array::from_fn(|l| value(&items[l])))
+}
+
+/// `LANES` unbonded touching pairs at once, lane by lane the operations of
+/// [`one_contact`] and [`contact_kernel`] in their order (IEEE arithmetic
+/// per lane, no fused multiply-add: the same numbers). `p`, `q` the bodies,
+/// `d` their separations, `shear` the springs' displacements before the
+/// step. The forces, the overlaps (m) and the springs after the step; or
+/// `None` if a pair does not overlap (a pair just touching, which the
+/// kernel treats apart), with nothing changed.
+#[inline(always)]
+fn contacts_at_once(
+    p: [&Body; LANES],
+    q: [&Body; LANES],
+    d: [DVec2; LANES],
+    law: [&LawCoefficients; LANES],
+    shear: [f64; LANES],
+    dt: f64,
+    arm_cut: f64,
+) -> Option<([PairForce; LANES], [f64; LANES], [f64; LANES])> {
+    let (dx, dy) = (lanes(&d, |d| d.x), lanes(&d, |d| d.y));
+    let r = (dx * dx + dy * dy).sqrt();
+    let inv = Lanes::splat(1.0) / r;
+    let (nx, ny) = (dx * inv, dy * inv);
+    let (pr, qr) = (lanes(&p, |b| b.radius), lanes(&q, |b| b.radius));
+    let overlap = pr + qr - r;
+    if !overlap.simd_gt(Lanes::ZERO).all() {
+        return None;
+    }
+    let vrel: [DVec2; LANES] = std::array::from_fn(|l| p[l].velocity - q[l].velocity);
+    let (vx, vy) = (lanes(&vrel, |v| v.x), lanes(&vrel, |v| v.y));
+    let (tx, ty) = (-ny, nx);
+    let vn = vx * nx + vy * ny;
+    let cut = Lanes::splat(arm_cut) * overlap;
+    let (pw, qw) = (
+        lanes(&p, |b| b.angular_velocity),
+        lanes(&q, |b| b.angular_velocity),
+    );
+    let vt = vx * tx + vy * ty + pw * (pr - cut) + qw * (qr - cut);
+    let meff = Lanes::splat(1.0) / (lanes(&p, |b| b.inv_mass) + lanes(&q, |b| b.inv_mass));
+    // The law's coefficients, one load each when the pairs share one law.
+    let shared = law.iter().all(|&c| std::ptr::eq(c, law[0]));
+    let coefficient = |f: fn(&LawCoefficients) -> f64| {
+        if shared {
+            Lanes::splat(f(law[0]))
+        } else {
+            lanes(&law, |&c| f(c))
+        }
+    };
+    let (kn, ks) = (coefficient(|c| c.kn), coefficient(|c| c.ks));
+    let mut cn = meff * coefficient(|c| c.gamma_n);
+    let mut ct = meff * coefficient(|c| c.gamma_t);
+    let (zn, zs) = (
+        coefficient(|c| c.two_zeta_sqrt_kn),
+        coefficient(|c| c.two_zeta_sqrt_ks),
+    );
+    let with_zeta = zn.simd_ne(Lanes::ZERO) | zs.simd_ne(Lanes::ZERO);
+    if with_zeta.any() {
+        let s = meff.sqrt();
+        cn = with_zeta.select(cn + zn * s, cn);
+        ct = with_zeta.select(ct + zs * s, ct);
+    }
+    let fnorm = kn * overlap + cn * vn;
+    let mut spring = Lanes::from_array(shear) + vt * Lanes::splat(dt);
+    let mut ft = -(ks * spring + ct * vt);
+    let limit = coefficient(|c| c.cohesion) + coefficient(|c| c.mu) * fnorm.abs();
+    let mag = ft.abs();
+    let slides = mag.simd_gt(limit);
+    if slides.any() {
+        // Where a lane does not slide, `ratio` and `viscous` are dropped.
+        let ratio = limit / mag;
+        let viscous = ct * vt / ks;
+        let slid = ratio * (spring + viscous) - viscous;
+        spring = (slides & ks.simd_gt(Lanes::ZERO)).select(slid, spring);
+        ft = slides.select(ft * ratio, ft);
+    }
+    let (fx, fy) = (
+        (ft * tx - fnorm * nx).to_array(),
+        (ft * ty - fnorm * ny).to_array(),
+    );
+    let (ft_cut, ft) = ((ft * cut).to_array(), ft.to_array());
+    let forces = std::array::from_fn(|l| PairForce {
+        force: DVec2::new(fx[l], fy[l]),
+        ft: ft[l],
+        ft_cut: ft_cut[l],
+    });
+    Some((forces, overlap.to_array(), spring.to_array()))
 }
 
 /// The arguments of [`pair_loop`] but its law and image.
@@ -2586,7 +2789,8 @@ fn split_at_bounds<'a, T>(mut data: &'a mut [T], bounds: &[u32]) -> Vec<&'a mut 
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::law::ContactLaw;
+    use crate::law::{ContactLaw, Dashpot};
+    use crate::particles::Fixity;
 
     /// Three disks in a row on a floor, stepped until their list is built.
     fn row() -> Engine {
@@ -2644,6 +2848,123 @@ mod tests {
     impl Engine {
         fn clone_via_bytes(&self) -> Engine {
             postcard::from_bytes(&postcard::to_stdvec(self).unwrap()).unwrap()
+        }
+    }
+
+    /// One test pair for [`contacts_at_once`]: the disks' radii (m), the
+    /// gap between their surfaces (m, negative: overlap), the direction,
+    /// the velocities (m/s, rad/s), the spring before the step (m) and
+    /// which of the test laws applies.
+    type TestPair = (f64, f64, f64, f64, [f64; 6], f64, usize);
+
+    fn test_pair() -> impl proptest::strategy::Strategy<Value = TestPair> {
+        use proptest::prelude::*;
+        (
+            1.0..2.0f64,
+            1.0..2.0f64,
+            // Mostly overlapping; now and then exactly touching (gap 0).
+            prop_oneof![9 => -0.05..-1e-6f64, 1 => Just(0.0)],
+            0.0..std::f64::consts::TAU,
+            proptest::array::uniform6(-2.0..2.0f64),
+            // Small springs stick, large ones slide.
+            -0.02..0.02f64,
+            0..4usize,
+        )
+    }
+
+    proptest::proptest! {
+        /// The pair loop's SIMD lanes give, to the bit, what one pair at a
+        /// time gives: sticking and sliding, dashpots by rate and by
+        /// restitution, cohesion, no shear spring, a different law in each
+        /// lane or one for all; a group with a pair just touching is left
+        /// to the one-at-a-time path.
+        #[test]
+        fn pairs_at_once_match_one_at_a_time_to_the_bit(
+            pairs in proptest::array::uniform4(test_pair()),
+            shared_law in proptest::bool::ANY,
+        ) {
+            let laws = [
+                ContactLaw::default(),
+                ContactLaw {
+                    cohesion: 2.0e8,
+                    normal_dashpot: Dashpot::Rate(30.0),
+                    shear_dashpot: Dashpot::Rate(10.0),
+                    ..ContactLaw::default()
+                },
+                ContactLaw {
+                    friction: 0.0,
+                    normal_dashpot: Dashpot::Restitution(0.5),
+                    shear_dashpot: Dashpot::Restitution(0.8),
+                    ..ContactLaw::default()
+                },
+                ContactLaw {
+                    shear_stiffness: 0.0,
+                    normal_dashpot: Dashpot::Restitution(0.3),
+                    ..ContactLaw::default()
+                },
+            ]
+            .map(|l| l.coefficients());
+            let law_of_lane = |l: usize| &laws[if shared_law { 1 } else { pairs[l].6 }];
+            let mut bodies = Vec::new();
+            for (l, &(r1, r2, gap, angle, v, _, _)) in pairs.iter().enumerate() {
+                let at = DVec2::new(100.0 * l as f64, 0.0);
+                let body = |position, radius, velocity, spin| Body {
+                    position,
+                    velocity,
+                    angular_velocity: spin,
+                    radius,
+                    inv_mass: 1.0 / (2500.0 * std::f64::consts::PI * radius * radius),
+                    material: 0,
+                    fixity: Fixity::default(),
+                    asleep: false,
+                };
+                let n = DVec2::from_angle(angle);
+                bodies.push(body(at, r1, DVec2::new(v[0], v[1]), v[2]));
+                bodies.push(body(at + (r1 + r2 + gap) * n, r2, DVec2::new(v[3], v[4]), v[5]));
+            }
+            let keys: Vec<u64> = (0..LANES).map(|l| pack(2 * l, 2 * l + 1)).collect();
+            let start: Vec<ContactHistory> = pairs
+                .iter()
+                .map(|p| ContactHistory { shear: p.5, bonded: false, loaded: true })
+                .collect();
+            let (dt, arm_cut) = (1e-4, 0.5);
+            // One at a time, each lane with its own law.
+            let (mut hist, mut out) = (start.clone(), vec![PairForce::default(); LANES]);
+            let (mut worst, mut worst_r) = (0.0, 1.0);
+            for k in 0..LANES {
+                let law_of = |_: u16, _: u16| law_of_lane(k);
+                one_contact::<false>(
+                    k, &bodies, &keys, &mut hist, &mut out, &mut [], 0, dt, arm_cut, &law_of,
+                    &|d| d, &mut worst, &mut worst_r,
+                );
+            }
+            let p: [&Body; LANES] = std::array::from_fn(|l| &bodies[2 * l]);
+            let q: [&Body; LANES] = std::array::from_fn(|l| &bodies[2 * l + 1]);
+            let at_once = contacts_at_once(
+                p,
+                q,
+                std::array::from_fn(|l| q[l].position - p[l].position),
+                std::array::from_fn(law_of_lane),
+                std::array::from_fn(|l| start[l].shear),
+                dt,
+                arm_cut,
+            );
+            // Exactly touching, or apart by rounding: no overlap.
+            let touching_only = (0..LANES)
+                .any(|l| p[l].radius + q[l].radius - (q[l].position - p[l].position).length() <= 0.0);
+            match at_once {
+                None => proptest::prop_assert!(touching_only),
+                Some((forces, overlaps, springs)) => {
+                    proptest::prop_assert!(!touching_only);
+                    for l in 0..LANES {
+                        let bits = |c: &PairForce| [c.force.x, c.force.y, c.ft, c.ft_cut].map(f64::to_bits);
+                        proptest::prop_assert_eq!(bits(&forces[l]), bits(&out[l]), "lane {}", l);
+                        proptest::prop_assert_eq!(springs[l].to_bits(), hist[l].shear.to_bits());
+                        let r = (q[l].position - p[l].position).length();
+                        proptest::prop_assert_eq!(overlaps[l].to_bits(), (p[l].radius + q[l].radius - r).to_bits());
+                    }
+                }
+            }
         }
     }
 }

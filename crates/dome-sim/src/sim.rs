@@ -558,7 +558,11 @@ impl Simulation {
             self.piston_y -= self.row_height;
             self.piston = self.add_row(self.piston_y, true)?;
         }
-        if self.engine.steps() % self.scene.phase.interval == 0 {
+        if self
+            .engine
+            .steps()
+            .is_multiple_of(self.scene.phase.interval)
+        {
             self.apply_phase_rule()?;
             self.sleep_and_wake(speed)?;
             self.remove_fallen()?;
