@@ -2318,15 +2318,7 @@ fn contacts_at_once(
     );
     let vt = vx * tx + vy * ty + pw * (pr - cut) + qw * (qr - cut);
     let meff = Lanes::splat(1.0) / (lanes(&p, |b| b.inv_mass) + lanes(&q, |b| b.inv_mass));
-    // The law's coefficients, one load each when the pairs share one law.
-    let shared = law.iter().all(|&c| std::ptr::eq(c, law[0]));
-    let coefficient = |f: fn(&LawCoefficients) -> f64| {
-        if shared {
-            Lanes::splat(f(law[0]))
-        } else {
-            lanes(&law, |&c| f(c))
-        }
-    };
+    let coefficient = |f: fn(&LawCoefficients) -> f64| lanes(&law, |&c| f(c));
     let (kn, ks) = (coefficient(|c| c.kn), coefficient(|c| c.ks));
     let mut cn = meff * coefficient(|c| c.gamma_n);
     let mut ct = meff * coefficient(|c| c.gamma_t);
