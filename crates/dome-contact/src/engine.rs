@@ -2080,8 +2080,9 @@ fn pair_loop<'a, const SLEEPERS: bool, const SCATTER: bool>(
     image: impl Fn(DVec2) -> DVec2,
 ) -> (f64, usize) {
     sums.fill(PairForce::default());
-    // Largest overlap/radius, kept as a fraction and compared without dividing.
-    let (mut worst, mut worst_r) = (0.0f64, 1.0f64);
+    // Largest overlap/radius, kept as a fraction (overlap, radius) and
+    // compared without dividing.
+    let mut worst = (0.0f64, 1.0f64);
     let mut broken = 0usize;
     let mut marked = [0u16; PAIR_BLOCK];
     let blocks = keys
@@ -2117,6 +2118,15 @@ fn pair_loop<'a, const SLEEPERS: bool, const SCATTER: bool>(
         // SIMD registers (the same operations as one at a time, so the same
         // numbers); a group where a pair is bonded, or just touches, takes
         // the one-at-a-time path.
+        let run = PairRunOf {
+            bodies,
+            keys,
+            first,
+            dt,
+            arm_cut,
+            law_of: &law_of,
+            image: &image,
+        };
         let mut groups = marked[..count].chunks_exact(LANES);
         for group in &mut groups {
             let k: [usize; LANES] = std::array::from_fn(|l| group[l] as usize);
@@ -2138,21 +2148,7 @@ fn pair_loop<'a, const SLEEPERS: bool, const SCATTER: bool>(
             };
             let Some((forces, overlaps, springs)) = at_once else {
                 for k in k {
-                    broken += one_contact::<SCATTER>(
-                        k,
-                        bodies,
-                        keys,
-                        hist,
-                        out,
-                        sums,
-                        first,
-                        dt,
-                        arm_cut,
-                        &law_of,
-                        &image,
-                        &mut worst,
-                        &mut worst_r,
-                    ) as usize;
+                    broken += one_contact::<SCATTER>(k, &run, hist, out, sums, &mut worst) as usize;
                 }
                 continue;
             };
@@ -2163,8 +2159,8 @@ fn pair_loop<'a, const SLEEPERS: bool, const SCATTER: bool>(
                 } else {
                     q[l].radius
                 };
-                if overlaps[l] * worst_r > worst * min_r {
-                    (worst, worst_r) = (overlaps[l], min_r);
+                if overlaps[l] * worst.1 > worst.0 * min_r {
+                    worst = (overlaps[l], min_r);
                 }
                 let h = &mut hist[k[l]];
                 h.loaded = true;
@@ -2176,24 +2172,11 @@ fn pair_loop<'a, const SLEEPERS: bool, const SCATTER: bool>(
             }
         }
         for &k in groups.remainder() {
-            broken += one_contact::<SCATTER>(
-                k as usize,
-                bodies,
-                keys,
-                hist,
-                out,
-                sums,
-                first,
-                dt,
-                arm_cut,
-                &law_of,
-                &image,
-                &mut worst,
-                &mut worst_r,
-            ) as usize;
+            broken +=
+                one_contact::<SCATTER>(k as usize, &run, hist, out, sums, &mut worst) as usize;
         }
     }
-    (worst / worst_r, broken)
+    (worst.0 / worst.1, broken)
 }
 
 /// Add a pair's force to its two particles' sums (the first body gets
@@ -2213,26 +2196,41 @@ fn scatter_pair(sums: &mut [PairForce], i: usize, j: usize, first: usize, c: Pai
     }
 }
 
-/// One touching (or bonded) pair `k` of the block, one at a time: its
-/// force into its slot (and the sums if `SCATTER`), its history updated,
-/// the largest overlap ratio kept in `worst / worst_r`. Whether its contact
-/// bond broke.
-#[inline(always)]
-fn one_contact<'a, const SCATTER: bool>(
-    k: usize,
-    bodies: &[Body],
-    keys: &[u64],
-    hist: &mut [ContactHistory],
-    out: &mut [PairForce],
-    sums: &mut [PairForce],
+/// What the pairs of a run share: the bodies, the pairs' keys, the part's
+/// first particle, the step (s), the lever arm's cut, the law by materials
+/// and the separation's image.
+struct PairRunOf<'b, L, I> {
+    bodies: &'b [Body],
+    keys: &'b [u64],
     first: usize,
     dt: f64,
     arm_cut: f64,
-    law_of: &impl Fn(u16, u16) -> &'a LawCoefficients,
-    image: &impl Fn(DVec2) -> DVec2,
-    worst: &mut f64,
-    worst_r: &mut f64,
+    law_of: L,
+    image: I,
+}
+
+/// One touching (or bonded) pair `k` of the run, one at a time: its force
+/// into its slot (and the sums if `SCATTER`), its history updated, the
+/// largest overlap ratio kept in `worst` (overlap, radius). Whether its
+/// contact bond broke.
+#[inline(always)]
+fn one_contact<'a, const SCATTER: bool>(
+    k: usize,
+    run: &PairRunOf<'_, impl Fn(u16, u16) -> &'a LawCoefficients, impl Fn(DVec2) -> DVec2>,
+    hist: &mut [ContactHistory],
+    out: &mut [PairForce],
+    sums: &mut [PairForce],
+    worst: &mut (f64, f64),
 ) -> bool {
+    let PairRunOf {
+        bodies,
+        keys,
+        first,
+        dt,
+        arm_cut,
+        ref law_of,
+        ref image,
+    } = *run;
     let (Some(&key), Some(h), Some(slot)) = (keys.get(k), hist.get_mut(k), out.get_mut(k)) else {
         return false;
     };
@@ -2245,8 +2243,8 @@ fn one_contact<'a, const SCATTER: bool>(
     let n = d * (1.0 / r);
     let overlap = p.radius + q.radius - r;
     let min_r = p.radius.min(q.radius);
-    if overlap * *worst_r > *worst * min_r {
-        (*worst, *worst_r) = (overlap, min_r);
+    if overlap * worst.1 > worst.0 * min_r {
+        *worst = (overlap, min_r);
     }
     let vrel = p.velocity - q.velocity;
     let t = n.perp();
@@ -2922,13 +2920,18 @@ mod tests {
             let (dt, arm_cut) = (1e-4, 0.5);
             // One at a time, each lane with its own law.
             let (mut hist, mut out) = (start.clone(), vec![PairForce::default(); LANES]);
-            let (mut worst, mut worst_r) = (0.0, 1.0);
+            let mut worst = (0.0, 1.0);
             for k in 0..LANES {
-                let law_of = |_: u16, _: u16| law_of_lane(k);
-                one_contact::<false>(
-                    k, &bodies, &keys, &mut hist, &mut out, &mut [], 0, dt, arm_cut, &law_of,
-                    &|d| d, &mut worst, &mut worst_r,
-                );
+                let run = PairRunOf {
+                    bodies: &bodies,
+                    keys: &keys,
+                    first: 0,
+                    dt,
+                    arm_cut,
+                    law_of: |_: u16, _: u16| law_of_lane(k),
+                    image: |d: DVec2| d,
+                };
+                one_contact::<false>(k, &run, &mut hist, &mut out, &mut [], &mut worst);
             }
             let p: [&Body; LANES] = std::array::from_fn(|l| &bodies[2 * l]);
             let q: [&Body; LANES] = std::array::from_fn(|l| &bodies[2 * l + 1]);
