@@ -2116,8 +2116,8 @@ fn pair_loop<'a, const SLEEPERS: bool, const SCATTER: bool>(
         }
         // The touching pairs `LANES` at a time, one in each lane of the
         // SIMD registers (the same operations as one at a time, so the same
-        // numbers); a group where a pair is bonded, or just touches, takes
-        // the one-at-a-time path.
+        // numbers); a group where a pair is bonded, or just touches, and
+        // the block's last few pairs take the one-at-a-time path.
         let run = PairRunOf {
             bodies,
             keys,
