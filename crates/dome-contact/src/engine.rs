@@ -2865,8 +2865,8 @@ mod tests {
     proptest::proptest! {
         /// The pair loop's SIMD lanes give, to the bit, what one pair at a
         /// time gives: sticking and sliding, dashpots by rate and by
-        /// restitution, cohesion, no shear spring, a different law in each
-        /// lane or one for all; a group with a pair just touching is left
+        /// restitution, cohesion, no shear spring, each lane's own law or
+        /// one for all; a group with a pair just touching is left
         /// to the one-at-a-time path.
         #[test]
         fn pairs_at_once_match_one_at_a_time_to_the_bit(
