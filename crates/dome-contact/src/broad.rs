@@ -56,18 +56,38 @@ fn no_bounds<S: serde::Serializer>(_: &[u32], serializer: S) -> Result<S::Ok, S:
     serde::Serialize::serialize(&[0u32; 0][..], serializer)
 }
 
-/// Candidate pairs per part. Below twice this a list is one part, which
-/// stays on the calling thread: handing a few microseconds of work to a
-/// pool costs more than it saves. Above, several parts per worker of a
+/// Candidate pairs per part on a big list. Several parts per worker of a
 /// two-worker pool let its work stealing even out parts that cost more
 /// than their share of pairs (a dense region, walls): 4 parts per worker
 /// against 1 on the column benchmark gave 4.97 against 4.60 × 10⁷
 /// particle-steps/s (medians of 6 alternating runs, faster in all 6).
 const PAIRS_PER_PART: usize = 2048;
 
+/// Fewest candidate pairs per part on a small list, and the most parts
+/// such a list is cut into. A list under twice this is one part, which
+/// stays on the calling thread: handing a few microseconds of work to a
+/// pool costs more than it saves. Between, a list is cut finer than
+/// [`PAIRS_PER_PART`] so that a small scene (the coarse SHV dome: 1,450
+/// pairs at 10 days, 2,700 at 20) uses a second core at all; the finer cut
+/// is kept off big lists, where it costs: 512 pairs a part slowed the
+/// column benchmark by 16–18 % on 2 threads.
+const SMALL_LIST_PAIRS_PER_PART: usize = 512;
+const SMALL_LIST_PARTS: usize = 4;
+
 /// Most parts: enough for a pool of 16 workers at 4 parts each (a power of
 /// two, as the part counts are).
 const MAX_PARTS: usize = 64;
+
+/// How many parts a list of `pairs` candidate pairs over `bodies` bodies is
+/// cut into: a power of two, so that parts share evenly among 2, 4, 8 ...
+/// workers, fixed by the list's size alone (not the thread count: the sums
+/// follow the parts, and the results must not depend on the pool).
+fn part_count(pairs: usize, bodies: usize) -> usize {
+    let pow2_floor = |p: usize| if p == 0 { 1 } else { 1 << p.ilog2() };
+    let big = pow2_floor(pairs / PAIRS_PER_PART);
+    let small = pow2_floor(pairs / SMALL_LIST_PAIRS_PER_PART).min(SMALL_LIST_PARTS);
+    big.max(small).min(MAX_PARTS).min(bodies.max(1))
+}
 
 /// Split a pair key.
 #[inline(always)]
@@ -300,16 +320,9 @@ impl NeighbourList {
             self.col_start[p + 1] += self.col_start[p];
             self.wall_start[p + 1] += self.wall_start[p];
         }
-        // Parts at equal shares of the pairs, by the list's size alone (not
-        // the thread count: the sums follow the parts).
+        // Parts at equal shares of the pairs.
         let pairs = self.keys.len();
-        // A power of two, so that parts share evenly among 2, 4, 8 ... workers.
-        let parts = match pairs / PAIRS_PER_PART {
-            0 => 1,
-            p => 1 << p.ilog2(),
-        }
-        .min(MAX_PARTS)
-        .min(n.max(1));
+        let parts = part_count(pairs, n);
         self.part_bounds.clear();
         self.part_bounds.push(0);
         for s in 1..parts {
@@ -340,5 +353,26 @@ impl NeighbourList {
                     self.col_start[p] + col.partition_point(|&k| k < first_pair) as u32;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::part_count;
+
+    #[test]
+    fn small_lists_are_cut_finer_and_big_lists_as_before() {
+        // One part below 2 × 512 pairs: stays on the calling thread.
+        assert_eq!(part_count(0, 0), 1);
+        assert_eq!(part_count(1023, 500), 1);
+        // The coarse SHV dome at 10 and 20 days.
+        assert_eq!(part_count(1451, 608), 2);
+        assert_eq!(part_count(2700, 1100), 4);
+        // At most 4 small-list parts, until 2,048 a part gives more.
+        assert_eq!(part_count(8191, 4000), 4);
+        assert_eq!(part_count(16_384, 8000), 8);
+        assert_eq!(part_count(10_000_000, 5_000_000), 64);
+        // Never more parts than bodies.
+        assert_eq!(part_count(3000, 3), 3);
     }
 }

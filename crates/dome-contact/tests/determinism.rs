@@ -18,6 +18,12 @@ fn pile() -> Engine {
 
 /// [`pile`] with the local damping coefficient `local_damping`.
 fn pile_damped(local_damping: f64) -> Engine {
+    pile_of(2000, local_damping)
+}
+
+/// [`pile`] of `disks` disks with the local damping coefficient
+/// `local_damping`.
+fn pile_of(disks: usize, local_damping: f64) -> Engine {
     let law = ContactLaw {
         normal_stiffness: 3.5e10,
         shear_stiffness: 1.0e10,
@@ -56,7 +62,7 @@ fn pile_damped(local_damping: f64) -> Engine {
         state ^= state << 17;
         (state >> 11) as f64 / (1u64 << 53) as f64
     };
-    for k in 0..2000 {
+    for k in 0..disks {
         let (col, row) = (k % 40, k / 40);
         let r = 1.2 + 0.3 * uniform();
         // Odd rows offset by half a column: two neighbours above, two below.
@@ -71,12 +77,17 @@ fn pile_damped(local_damping: f64) -> Engine {
 
 /// The pile after 1,000 steps on a pool of `threads`.
 fn pile_on(threads: usize) -> Engine {
+    pile_of_on(2000, threads)
+}
+
+/// The pile of `disks` disks after 1,000 steps on a pool of `threads`.
+fn pile_of_on(disks: usize, threads: usize) -> Engine {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
     pool.install(|| {
-        let mut e = pile();
+        let mut e = pile_of(disks, EngineConfig::default().local_damping);
         for _ in 0..1000 {
             e.step().unwrap();
         }
@@ -111,13 +122,35 @@ fn state_of(e: &Engine) -> (Vec<[u64; 5]>, u64) {
 fn pile_is_bit_identical_on_one_and_two_threads() {
     let (one, builds_one) = run_on(1);
     let two_threads = pile_on(2);
-    // The floor below which a pass stays on one thread is 2,048 pairs a part.
+    // Over 2 × 2,048 pairs, big lists' parts.
     let pairs = two_threads.neighbour_pairs().count();
-    assert!(pairs > 2 * 2048, "{pairs} pairs: the passes never split");
+    assert!(pairs > 2 * 2048, "{pairs} pairs: not a big list");
     let (two, builds_two) = state_of(&two_threads);
     assert_eq!(builds_one, builds_two);
     assert!(builds_one > 1, "the pile never rebuilt its neighbour list");
     assert_eq!(one.len(), 2000);
+    let differing = one.iter().zip(&two).filter(|(a, b)| a != b).count();
+    assert_eq!(
+        differing, 0,
+        "{differing} particles differ between 1 and 2 threads"
+    );
+}
+
+/// A small list (between 2 × 512 and 2 × 2,048 pairs) is cut finer, into 2
+/// or 4 parts, so that a small scene uses a second core: its results too
+/// are the same on 1 and 2 threads.
+#[test]
+fn small_pile_is_bit_identical_on_one_and_two_threads() {
+    let one = pile_of_on(600, 1);
+    let two = pile_of_on(600, 2);
+    let pairs = two.neighbour_pairs().count();
+    assert!(
+        (2 * 512..2 * 2048).contains(&pairs),
+        "{pairs} pairs: not a small list of several parts"
+    );
+    let ((one, builds_one), (two, builds_two)) = (state_of(&one), state_of(&two));
+    assert!(builds_one > 1, "the pile never rebuilt its neighbour list");
+    assert_eq!(builds_one, builds_two);
     let differing = one.iter().zip(&two).filter(|(a, b)| a != b).count();
     assert_eq!(
         differing, 0,
