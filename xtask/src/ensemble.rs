@@ -26,11 +26,16 @@ pub struct Args {
     /// seed and the two after it.
     #[arg(long, value_delimiter = ',')]
     seeds: Vec<u64>,
-    /// Runs at once, each on one thread; default all the seeds at once.
-    /// The system then shares the cores: three seeds on two cores take
-    /// about 1.5 runs' time, where two at a time take 2 (measured: 513
-    /// against 663 s for `shv_0.6_coarse`'s three seeds). The seeds' wall
-    /// times are then those of runs sharing a core.
+    /// Runs at once; default all the seeds at once. Each run gets the
+    /// cores' share, `cores / jobs` threads, at least one: all seeds at
+    /// once on one thread each, or `--jobs 1` for one seed after another
+    /// on all the cores. All at once is the fastest: `shv_0.6_coarse`'s
+    /// three seeds on two cores took 513 s all at once against 663 s two
+    /// at a time, and, at its fastest safe setting, 621 s against 1,157 s
+    /// one after another on both cores (a run's split passes hand work
+    /// between the cores thousands of times a second; a run on its own
+    /// core does not). The seeds' wall times are then those of runs
+    /// sharing a core.
     #[arg(long)]
     jobs: Option<usize>,
     /// Change a setting of the scene, by its path in the TOML form
@@ -219,16 +224,23 @@ pub fn run(args: &Args) -> Result<()> {
         }
         None => None,
     };
-    let jobs = args.jobs.unwrap_or(seeds.len());
+    let jobs = args
+        .jobs
+        .unwrap_or(seeds.len())
+        .clamp(1, seeds.len().max(1));
+    let cores = rayon::current_num_threads();
+    let threads_each = (cores / jobs).max(1);
     say!(
-        "{}: {} seeds to {:.2} days, {} at once",
+        "{}: {} seeds to {:.2} days, {} at once on {} thread{} each",
         scene.name,
         seeds.len(),
         scene.run.duration / DAY,
-        jobs
+        jobs,
+        threads_each,
+        if threads_each == 1 { "" } else { "s" }
     );
     let started = Instant::now();
-    let members = crate::jobs::on_single_threads(jobs, seeds.len(), |k| {
+    let members = crate::jobs::on_pools(jobs, threads_each, seeds.len(), |k| {
         let m = member(&scene, seeds[k], &out.join(format!("seed_{}", seeds[k])));
         say!(
             "  seed {:>4}: {:>8.1} s wall{}",
@@ -269,7 +281,7 @@ pub fn run(args: &Args) -> Result<()> {
         &scene,
         &members,
         wall,
-        jobs,
+        (jobs, threads_each),
         &at,
         &finished,
         reference.as_ref(),
@@ -288,7 +300,7 @@ fn summary(
     scene: &Scene,
     members: &[Member],
     wall: f64,
-    jobs: usize,
+    (jobs, threads_each): (usize, usize),
     at: &[f64],
     finished: &[&Member],
     reference: Option<&(String, figures::Run)>,
@@ -300,11 +312,12 @@ fn summary(
         .collect();
     let _ = writeln!(
         s,
-        "# Ensemble of {}: {} seeds ({} finished), R = {} m\n\nWall time {wall:.0} s with {jobs} at once (each seed on one thread: {} s).\n",
+        "# Ensemble of {}: {} seeds ({} finished), R = {} m\n\nWall time {wall:.0} s with {jobs} at once (each seed on {threads_each} thread{}: {} s).\n",
         scene.name,
         members.len(),
         finished.len(),
         scene.particles.radius,
+        if threads_each == 1 { "" } else { "s" },
         walls.join(", ")
     );
     for m in members.iter().filter(|m| m.failure.is_some()) {
@@ -491,7 +504,8 @@ mod tests {
     }
 
     /// Members run side by side give the numbers of the same seed run
-    /// alone, in seed order whatever order they finish in.
+    /// alone, in seed order whatever order they finish in, and so do
+    /// members run one after another on two threads each.
     #[test]
     fn members_match_lone_runs_of_their_seeds() {
         let mut scene = Scene::builtin("quick").unwrap();
@@ -502,6 +516,14 @@ mod tests {
             member(&scene, seeds[k], &dir.join(format!("seed_{}", seeds[k])))
         })
         .unwrap();
+        let in_turn = crate::jobs::on_pools(1, 2, seeds.len(), |k| {
+            member(&scene, seeds[k], &dir.join(format!("turn_{}", seeds[k])))
+        })
+        .unwrap();
+        for (m, t) in members.iter().zip(&in_turn) {
+            assert_eq!(m.seed, t.seed);
+            assert_eq!(format!("{:?}", m.records), format!("{:?}", t.records));
+        }
         for (m, &seed) in members.iter().zip(&seeds) {
             assert_eq!(m.seed, seed);
             assert!(m.failure.is_none(), "{:?}", m.failure);

@@ -1,5 +1,6 @@
-//! Independent runs side by side, each on a one-thread pool: the wall time
-//! of each is then a single-thread time measured beside the others.
+//! Independent runs side by side, each on its own rayon pool: on one-thread
+//! pools the wall time of each is a single-thread time measured beside the
+//! others.
 
 use std::sync::Mutex;
 
@@ -13,13 +14,27 @@ pub fn on_single_threads<T: Send>(
     count: usize,
     work: impl Fn(usize) -> T + Sync,
 ) -> Result<Vec<T>> {
+    on_pools(jobs, 1, count, work)
+}
+
+/// As [`on_single_threads`], each worker's pool with `threads_each`
+/// threads. A run's numbers do not depend on its thread count, so this
+/// changes the wall times alone.
+pub fn on_pools<T: Send>(
+    jobs: usize,
+    threads_each: usize,
+    count: usize,
+    work: impl Fn(usize) -> T + Sync,
+) -> Result<Vec<T>> {
     let next = Mutex::new(0usize);
     let results: Mutex<Vec<Option<T>>> = Mutex::new((0..count).map(|_| None).collect());
     std::thread::scope(|scope| -> Result<()> {
         let handles: Vec<_> = (0..jobs.clamp(1, count.max(1)))
             .map(|_| {
                 scope.spawn(|| -> Result<()> {
-                    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads_each.max(1))
+                        .build()?;
                     loop {
                         let k = {
                             let mut n = next.lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
