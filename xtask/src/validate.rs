@@ -43,9 +43,12 @@ fn experiments() -> impl Iterator<Item = &'static str> {
 }
 
 /// The paper's experiment a scene reproduces: a coarse-disk variant
-/// (`shv_0.6_coarse`) is held against the same references as its scene.
+/// (`shv_0.6_coarse`, or `shv_0.6_fast` at its fastest safe setting) is
+/// held against the same references as its scene.
 fn experiment_of(name: &str) -> &str {
-    name.strip_suffix("_coarse").unwrap_or(name)
+    name.strip_suffix("_coarse")
+        .or_else(|| name.strip_suffix("_fast"))
+        .unwrap_or(name)
 }
 
 /// Run what is not finished, then report.

@@ -579,13 +579,17 @@ impl Scene {
             "shv_0.9" => include_str!("../scenes/shv_0.9.toml"),
             "shv_0.6_coarse" => include_str!("../scenes/shv_0.6_coarse.toml"),
             "shv_0.9_coarse" => include_str!("../scenes/shv_0.9_coarse.toml"),
+            "shv_0.6_fast" => include_str!("../scenes/shv_0.6_fast.toml"),
             other => return Err(SceneError::UnknownScene(other.to_string())),
         })
     }
 
     /// Names of the built-in scenes: `quick` for tests and the README, one
-    /// per experiment of MODEL.md §9, and the SHV scenes with three times
-    /// larger disks (`shv_0.6_coarse`, `shv_0.9_coarse`: R = 4.5 m).
+    /// per experiment of MODEL.md §9, the SHV scenes with three times
+    /// larger disks (`shv_0.6_coarse`, `shv_0.9_coarse`: R = 4.5 m), and
+    /// `shv_0.6_coarse` at its fastest safe setting (`shv_0.6_fast`: mass
+    /// scaling 10³, implicit bond dashpots, talus contacts at 1 GPa, an
+    /// adaptive step at 0.96 of the stable estimate; docs/speed-accuracy.md).
     pub const BUILTIN: &'static [&'static str] = &[
         "quick",
         "fig6_endogenous",
@@ -601,6 +605,7 @@ impl Scene {
         "shv_0.9",
         "shv_0.6_coarse",
         "shv_0.9_coarse",
+        "shv_0.6_fast",
     ];
 
     /// The solidus pressure (Pa) the phase rule uses: given, or from the

@@ -177,6 +177,27 @@ fn the_coarse_shv_scenes_differ_from_theirs_in_the_disk_radius_only() {
     }
 }
 
+/// The fast SHV scene is the coarse one with the five settings of the
+/// fastest safe setting (docs/speed-accuracy.md) and nothing else, so
+/// that it is the `--set`s the measurements there name.
+#[test]
+fn the_fast_shv_scene_is_the_coarse_one_at_the_fastest_safe_setting() {
+    let fast = Scene::builtin("shv_0.6_fast").unwrap();
+    let mut coarse = Scene::builtin("shv_0.6_coarse").unwrap();
+    assert_ne!(coarse, fast);
+    coarse.name = fast.name.clone();
+    for (path, value) in [
+        ("run.mass_scaling", "1000"),
+        ("bonds.dashpots", "implicit"),
+        ("materials.talus.youngs_modulus", "1.0e9"),
+        ("run.time_step_control", "adaptive"),
+        ("run.time_step_fraction", "0.96"),
+    ] {
+        coarse.set(path, value).unwrap();
+    }
+    assert_eq!(coarse, fast);
+}
+
 #[test]
 fn one_setting_changes_by_its_path_and_bad_ones_leave_the_scene_as_it_was() {
     let original = Scene::builtin("shv_0.6").unwrap();
