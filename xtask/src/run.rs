@@ -17,7 +17,8 @@ pub struct Args {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Write `checkpoint.bin` in the output directory every this many
-    /// simulated seconds (0: only at the end).
+    /// simulated seconds, at the record nearest each (records come every
+    /// `run.output_interval`; 0: only at the end).
     #[arg(long, default_value_t = 0.0)]
     pub checkpoint_every: f64,
     /// Resume from a checkpoint file instead of starting the scene (the
@@ -72,6 +73,16 @@ fn check_resume(checkpointed: &Scene, asked: &Scene) -> Result<()> {
     Ok(())
 }
 
+/// Whether the record at `time` (s) is due a checkpoint, the last one at
+/// `last` (s), every `every` s of eruption, records every `output_interval`
+/// s. Records fall a fraction of a step after their grid times, so a
+/// checkpoint due at `last + every` is taken by the record nearest it,
+/// within half an output interval, not by the one after: the checkpoints
+/// of a resumed run stay `every` apart instead of slipping by a record.
+fn checkpoint_due(time: f64, last: f64, every: f64, output_interval: f64) -> bool {
+    every > 0.0 && time >= last + every - 0.5 * output_interval.min(every)
+}
+
 /// Run the scene to its duration.
 pub fn run(args: &Args) -> Result<()> {
     let (scene, dir_name) = load_scene(&args.scene, &args.settings)?;
@@ -95,7 +106,8 @@ pub fn run(args: &Args) -> Result<()> {
     std::fs::create_dir_all(&out)?;
     std::fs::write(out.join("scene.toml"), scene_toml)?;
     let checkpoint = out.join("checkpoint.bin");
-    let mut next_checkpoint = sim.time() + args.checkpoint_every;
+    let mut last_checkpoint = sim.time();
+    let output_interval = sim.scene().run.output_interval;
     let mut saved: Result<(), dome_sim::SimError> = Ok(());
     let vtk = out.join("vtk");
     std::fs::create_dir_all(&vtk)?;
@@ -124,8 +136,13 @@ pub fn run(args: &Args) -> Result<()> {
             return false;
         }
         frames.push((r.time, format!("vtk/{name}")));
-        if args.checkpoint_every > 0.0 && r.time >= next_checkpoint {
-            next_checkpoint += args.checkpoint_every;
+        if checkpoint_due(
+            r.time,
+            last_checkpoint,
+            args.checkpoint_every,
+            output_interval,
+        ) {
+            last_checkpoint = r.time;
             // The series so far beside the checkpoint: a crash loses
             // neither.
             saved = sim.save_checkpoint(&checkpoint).and_then(|()| {
@@ -223,6 +240,21 @@ fn print_time_shares(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn checkpoints_stay_their_interval_apart_when_records_fall_just_short() {
+        // Resumed at 18.5 days from a record 0.9 s past its grid time; the
+        // records every quarter day fall 0.16 s past theirs.
+        let (every, output) = (43_200.0, 21_600.0);
+        let start = 1_598_400.9;
+        assert!(!checkpoint_due(1_620_000.16, start, every, output));
+        assert!(checkpoint_due(1_641_600.16, start, every, output));
+        assert!(!checkpoint_due(1_663_200.16, 1_641_600.16, every, output));
+        assert!(checkpoint_due(1_684_800.16, 1_641_600.16, every, output));
+        // A checkpoint every record, and none at all.
+        assert!(checkpoint_due(21_600.1, 0.0, 1.0, output));
+        assert!(!checkpoint_due(1e9, 0.0, 0.0, output));
+    }
 
     #[test]
     fn a_resume_takes_a_new_duration_but_refuses_other_settings() {
