@@ -32,9 +32,9 @@ pub struct Args {
     /// on all the cores. All at once is the fastest: `shv_0.6_coarse`'s
     /// three seeds on two cores took 513 s all at once against 663 s two
     /// at a time, and, at its fastest safe setting, 621 s against 1,157 s
-    /// one after another on both cores (a run's split passes hand work
-    /// between the cores thousands of times a second; a run on its own
-    /// core does not). The seeds' wall times are then those of runs
+    /// one after another on both cores (likely because a run's split
+    /// passes hand work between the cores at every step, and a run on a
+    /// core of its own does not; not profiled). The seeds' wall times are then those of runs
     /// sharing a core.
     #[arg(long)]
     jobs: Option<usize>,
