@@ -270,6 +270,19 @@ pub struct ParticleSizes {
     pub spread: f64,
     /// Seed of the draw.
     pub seed: u64,
+    /// Disk area the conduit's rows deliver per area of magma erupted
+    /// (dimensionless, in (0, 0.9]). Absent (the default, the paper's
+    /// reading): the piston rises at the history's ascent speed, and the
+    /// delivered area is the fill of a row, whole disks of spacing
+    /// `2R(1 + spread)` across the conduit (`Simulation::row_fill`). That
+    /// fill depends on how many disks fit: in a 30 m conduit 0.645 at
+    /// R = 1.5, 2.25 and 4.5 m, but 0.573 at 3 m, so a 3 m dome gets 11 %
+    /// less magma. Given: the piston rises `feed_fill / row_fill` times
+    /// faster, so every radius delivers the same area. A dome packs to
+    /// about 0.8, so 0.8 makes the dome's volume the erupted volume
+    /// (MODEL.md §2: 2D volumes equal 3D volumes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feed_fill: Option<f64>,
 }
 
 /// The core→talus rule (MODEL.md §6).
@@ -791,6 +804,15 @@ impl Scene {
                 value: spread,
                 allowed: "in [0, 0.3]",
             });
+        }
+        if let Some(fill) = self.particles.feed_fill {
+            if !(fill.is_finite() && fill > 0.0 && fill <= 0.9) {
+                return Err(SceneError::InvalidValue {
+                    field: "particles.feed_fill",
+                    value: fill,
+                    allowed: "in (0, 0.9]",
+                });
+            }
         }
         if 2.0 * self.particles.radius * (1.0 + spread) >= g.conduit_width {
             return Err(SceneError::InvalidValue {

@@ -374,10 +374,9 @@ impl Simulation {
     /// A row of core disks across the conduit at height `y`; fixed and
     /// moving up at the ascent speed if `piston`.
     fn add_row(&mut self, y: f64, piston: bool) -> Result<Vec<usize>, SimError> {
-        let width = self.scene.geometry.conduit_width;
         let p = self.scene.particles;
         let spacing = 2.0 * p.radius * (1.0 + p.spread);
-        let n = ((width - 0.02 * p.radius) / spacing).floor() as usize;
+        let n = self.row_count();
         let x0 = -0.5 * (n as f64 - 1.0) * spacing;
         let density = self.scene.materials.core.density * self.scene.run.mass_scaling;
         let mut added = Vec::with_capacity(n);
@@ -521,9 +520,38 @@ impl Simulation {
         Ok(())
     }
 
-    /// Erupted volume so far (m³): piston travel × conduit width × `w_c`.
+    /// Erupted volume so far (m³): piston travel × conduit width × `w_c`,
+    /// over the piston's speed-up if `particles.feed_fill` is given (so it
+    /// stays the history's volume).
     pub fn erupted_volume(&self) -> f64 {
         self.travel * self.scene.geometry.conduit_width * self.scene.thickness()
+            / self.feed_speedup()
+    }
+
+    /// Disks in a row across the conduit.
+    fn row_count(&self) -> usize {
+        let p = self.scene.particles;
+        let spacing = 2.0 * p.radius * (1.0 + p.spread);
+        ((self.scene.geometry.conduit_width - 0.02 * p.radius) / spacing).floor() as usize
+    }
+
+    /// The expected disk area of a row over the conduit area it takes
+    /// (width × row height), dimensionless: what the piston delivers per
+    /// area it sweeps. Radii are uniform in `R(1 ± spread)`, so a disk's
+    /// mean area is `π R² (1 + spread²/3)`.
+    pub fn row_fill(&self) -> f64 {
+        let p = self.scene.particles;
+        let disk = std::f64::consts::PI * p.radius.powi(2) * (1.0 + p.spread.powi(2) / 3.0);
+        self.row_count() as f64 * disk / (self.scene.geometry.conduit_width * self.row_height)
+    }
+
+    /// The piston's speed over the history's ascent speed: 1, or
+    /// `feed_fill / row_fill` (dimensionless).
+    pub fn feed_speedup(&self) -> f64 {
+        self.scene
+            .particles
+            .feed_fill
+            .map_or(1.0, |fill| fill / self.row_fill())
     }
 
     /// One step: the piston moves at the ascent speed of the history, a new
@@ -538,7 +566,8 @@ impl Simulation {
         );
         // The history at eruption time, played `c` times faster.
         let speed = self.scene.run.time_compression * self.scene.feeding.rate(t)
-            / (width * self.scene.thickness());
+            / (width * self.scene.thickness())
+            * self.feed_speedup();
         for &i in &self.piston {
             self.engine
                 .particles_mut()
@@ -719,8 +748,8 @@ impl Simulation {
 
     /// The inertial number of the extrusion, `I = γ̇ d √(ρ s / p)` (MiDi
     /// 2004), at this moment: `γ̇ = c v / L` the shear the feeding imposes
-    /// across the conduit (ascent speed `v` of the history, played `c` times
-    /// faster), `d` the mean disk diameter, `ρ s` the core's inertial
+    /// across the conduit (the piston's ascent speed `v`: the history's,
+    /// played `c` times faster, times `feed_speedup`), `d` the mean disk diameter, `ρ s` the core's inertial
     /// density and `p = ρ g max(H, L)` the pressure under the dome at the
     /// vent (`H` of the last record). Gravity-driven motion (a talus
     /// avalanche) is the same under mass scaling, only slower, so what the
@@ -730,8 +759,9 @@ impl Simulation {
         let g = &self.scene.geometry;
         let run = self.scene.run;
         let rho = self.scene.materials.core.density;
-        let ascent =
-            self.scene.feeding.rate(self.time()) / (g.conduit_width * self.scene.thickness());
+        let ascent = self.scene.feeding.rate(self.time())
+            / (g.conduit_width * self.scene.thickness())
+            * self.feed_speedup();
         let shear_rate = run.time_compression * ascent.abs() / g.conduit_width;
         let height = self
             .records

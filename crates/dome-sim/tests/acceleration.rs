@@ -486,3 +486,75 @@ fn mass_scaling_softer_talus_and_time_compression_keep_the_dome_of_their_referen
         ("time compression 2 at s = 6.25", compressed, s_6_25),
     ]);
 }
+
+#[test]
+fn the_conduit_delivers_the_feed_fill_whatever_the_disk_size() {
+    // Rows of whole disks at spacing 2R(1 + spread) across a 30 m conduit:
+    // 9 fit at 1.5 m, 4 at 3 m (4 × 6.6 m, where 5 would need 33 m), so a
+    // row fills 0.645 of the area the piston sweeps at 1.5 m and 0.573 at
+    // 3 m. `particles.feed_fill` speeds the piston up to deliver the asked
+    // area instead, with the erupted volume still the history's.
+    let spread: f64 = 0.1;
+    let fill_of = |n: f64, r: f64| {
+        let h = 2.0 * r * (1.0 + spread);
+        n * std::f64::consts::PI * r * r * (1.0 + spread * spread / 3.0) / (30.0 * h)
+    };
+    let at = |radius: f64, feed_fill: Option<f64>| {
+        let mut scene = quick(1.0);
+        scene.set("particles.radius", &radius.to_string()).unwrap();
+        scene.particles.feed_fill = feed_fill;
+        Simulation::new(scene).unwrap()
+    };
+    approx::assert_relative_eq!(
+        at(1.5, None).row_fill(),
+        fill_of(9.0, 1.5),
+        max_relative = 1e-12
+    );
+    approx::assert_relative_eq!(
+        at(3.0, None).row_fill(),
+        fill_of(4.0, 3.0),
+        max_relative = 1e-12
+    );
+    assert!((at(3.0, None).row_fill() - 0.573).abs() < 1e-3);
+    assert_eq!(at(3.0, None).feed_speedup(), 1.0);
+
+    let area = |sim: &Simulation| -> f64 {
+        let p = sim.engine().particles();
+        p.bodies()
+            .iter()
+            .map(|b| std::f64::consts::PI * b.radius * b.radius)
+            .sum()
+    };
+    // The largest row: four disks at R(1 + spread).
+    let row = 4.0 * std::f64::consts::PI * (3.0 * (1.0 + spread)).powi(2);
+    let mut added = Vec::new();
+    for feed_fill in [None, Some(0.8)] {
+        let mut sim = at(3.0, feed_fill);
+        let fill = feed_fill.unwrap_or_else(|| sim.row_fill());
+        let before = area(&sim);
+        sim.run_until(1800.0, |_, _| true).unwrap();
+        let r = sim.records().last().unwrap();
+        assert_eq!(r.removed, 0);
+        approx::assert_relative_eq!(r.erupted_volume, r.history_volume, max_relative = 1e-3);
+        // Whole rows enter, and each row's radii are drawn: within one and
+        // a half rows of the asked area.
+        let expected = fill * r.history_volume / sim.scene().thickness();
+        let got = area(&sim) - before;
+        assert!(
+            (got - expected).abs() < 1.5 * row,
+            "{feed_fill:?}: {got:.0} m² of disks entered, {expected:.0} asked"
+        );
+        added.push(got);
+    }
+    // 0.8 against 0.573: about three rows more.
+    assert!(added[1] > added[0] + 2.0 * row, "{added:?}");
+
+    let mut scene = quick(1.0);
+    for bad in [0.0, -0.1, 0.95, f64::NAN] {
+        scene.particles.feed_fill = Some(bad);
+        match scene.validate() {
+            Err(SceneError::InvalidValue { field, .. }) => assert_eq!(field, "particles.feed_fill"),
+            other => panic!("{bad}: {other:?}"),
+        }
+    }
+}
