@@ -64,7 +64,8 @@ enum Device {
     /// Neighbour skin 0.1 R and 1 R.
     Skin,
     /// Coarser disks: the radius × 1.5, 2, 3 (a disk count ∝ R⁻², a step
-    /// ∝ R: the cost falls as R⁻³).
+    /// ∝ R: the cost falls as R⁻³), fed the reference's disk area
+    /// (`particles.feed_fill`: the reference's row fill).
     ParticleSize,
     /// The step following the critical step as the dome grows
     /// (`run.time_step_control = "adaptive"`) at 0.5, 0.8 and 0.95.
@@ -207,9 +208,17 @@ fn ladder(base: &Scene, reference: &Scene, devices: &[Device]) -> Vec<Rung> {
             s.run.skin_ratio = k
         });
     }
+    // Coarser disks fed the reference's disk area: a conduit row holds
+    // whole disks, so its fill changes with the radius (3 m in a 30 m
+    // conduit: 11 % less), which is not the device's to change.
+    let fill = reference
+        .particles
+        .feed_fill
+        .unwrap_or_else(|| reference.row_fill());
     for k in [1.5, 2.0, 3.0] {
         add(Device::ParticleSize, format!("R × {k}"), &|s| {
-            s.particles.radius *= k
+            s.particles.radius *= k;
+            s.particles.feed_fill = Some(fill);
         });
     }
     for f in [0.5, 0.8, 0.95] {
@@ -785,5 +794,23 @@ mod tests {
                 r.scene.validate().unwrap();
             }
         }
+    }
+
+    #[test]
+    fn the_particle_size_rungs_feed_the_references_disk_area() {
+        let base = Scene::builtin("shv_0.6").unwrap();
+        let rungs = ladder(&base, &base, &[Device::ParticleSize]);
+        let radii: Vec<f64> = rungs[1..]
+            .iter()
+            .map(|r| r.scene.particles.radius)
+            .collect();
+        assert_eq!(radii, [2.25, 3.0, 4.5]);
+        for r in &rungs[1..] {
+            r.scene.validate().unwrap();
+            assert_eq!(r.scene.particles.feed_fill, Some(base.row_fill()));
+        }
+        // At 3 m a row fills less than the reference's, so the fill is not
+        // idle there.
+        assert!(rungs[2].scene.row_fill() < 0.9 * base.row_fill());
     }
 }

@@ -168,8 +168,7 @@ impl Simulation {
             engine.add_wall(Wall::polyline(vertices, ROCK))?;
         }
         let r = scene.particles.radius;
-        let spacing = 2.0 * r * (1.0 + scene.particles.spread);
-        let row_height = spacing;
+        let row_height = scene.conduit_row_spacing();
         let bond = BondLaw {
             radius_multiplier: 1.0,
             normal_stiffness: scene.bonds.stiffness,
@@ -374,9 +373,8 @@ impl Simulation {
     /// A row of core disks across the conduit at height `y`; fixed and
     /// moving up at the ascent speed if `piston`.
     fn add_row(&mut self, y: f64, piston: bool) -> Result<Vec<usize>, SimError> {
-        let p = self.scene.particles;
-        let spacing = 2.0 * p.radius * (1.0 + p.spread);
-        let n = self.row_count();
+        let spacing = self.scene.conduit_row_spacing();
+        let n = self.scene.conduit_row_disks();
         let x0 = -0.5 * (n as f64 - 1.0) * spacing;
         let density = self.scene.materials.core.density * self.scene.run.mass_scaling;
         let mut added = Vec::with_capacity(n);
@@ -528,21 +526,9 @@ impl Simulation {
             / self.feed_speedup()
     }
 
-    /// Disks in a row across the conduit.
-    fn row_count(&self) -> usize {
-        let p = self.scene.particles;
-        let spacing = 2.0 * p.radius * (1.0 + p.spread);
-        ((self.scene.geometry.conduit_width - 0.02 * p.radius) / spacing).floor() as usize
-    }
-
-    /// The expected disk area of a row over the conduit area it takes
-    /// (width × row height), dimensionless: what the piston delivers per
-    /// area it sweeps. Radii are uniform in `R(1 ± spread)`, so a disk's
-    /// mean area is `π R² (1 + spread²/3)`.
+    /// The share of the swept area a conduit row fills (`Scene::row_fill`).
     pub fn row_fill(&self) -> f64 {
-        let p = self.scene.particles;
-        let disk = std::f64::consts::PI * p.radius.powi(2) * (1.0 + p.spread.powi(2) / 3.0);
-        self.row_count() as f64 * disk / (self.scene.geometry.conduit_width * self.row_height)
+        self.scene.row_fill()
     }
 
     /// The piston's speed over the history's ascent speed: 1, or
