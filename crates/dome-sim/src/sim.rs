@@ -540,10 +540,11 @@ impl Simulation {
             .map_or(1.0, |fill| fill / self.row_fill())
     }
 
-    /// One step: the piston moves at the ascent speed of the history, a new
-    /// magma row enters below it when it has risen by a row, bonds and
-    /// contacts act, and every `phase.interval` steps core above the floor
-    /// at or below the solidus pressure turns to talus.
+    /// One step: the piston moves at the ascent speed of the history (times
+    /// `feed_speedup`), a new magma row enters below it when it has risen
+    /// by a row, bonds and contacts act, and every `phase.interval` steps
+    /// core above the floor at or below the solidus pressure turns to
+    /// talus.
     pub fn step(&mut self) -> Result<(), SimError> {
         let t = self.time();
         let (width, depth) = (
@@ -734,10 +735,11 @@ impl Simulation {
 
     /// The inertial number of the extrusion, `I = γ̇ d √(ρ s / p)` (MiDi
     /// 2004), at this moment: `γ̇ = c v / L` the shear the feeding imposes
-    /// across the conduit (the piston's ascent speed `v`: the history's,
-    /// played `c` times faster, times `feed_speedup`), `d` the mean disk diameter, `ρ s` the core's inertial
-    /// density and `p = ρ g max(H, L)` the pressure under the dome at the
-    /// vent (`H` of the last record). Gravity-driven motion (a talus
+    /// across the conduit (`v` the piston's ascent speed in eruption time,
+    /// the history's times `feed_speedup`, played `c` times faster), `d`
+    /// the mean disk diameter, `ρ s` the core's inertial density and
+    /// `p = ρ g max(H, L)` the pressure under the dome at the vent (`H` of
+    /// the last record). Gravity-driven motion (a talus
     /// avalanche) is the same under mass scaling, only slower, so what the
     /// devices distort is the feed against the dome's relaxation: this
     /// ratio, which grows as `c √s`. Dimensionless.
