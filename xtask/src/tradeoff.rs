@@ -214,7 +214,7 @@ fn ladder(base: &Scene, reference: &Scene, devices: &[Device]) -> Vec<Rung> {
     let fill = reference
         .particles
         .feed_fill
-        .unwrap_or_else(|| reference.row_fill());
+        .unwrap_or_else(|| reference.conduit_rows().fill);
     for k in [1.5, 2.0, 3.0] {
         add(Device::ParticleSize, format!("R × {k}"), &|s| {
             s.particles.radius *= k;
@@ -807,10 +807,10 @@ mod tests {
         assert_eq!(radii, [2.25, 3.0, 4.5]);
         for r in &rungs[1..] {
             r.scene.validate().unwrap();
-            assert_eq!(r.scene.particles.feed_fill, Some(base.row_fill()));
+            assert_eq!(r.scene.particles.feed_fill, Some(base.conduit_rows().fill));
         }
         // At 3 m a row fills less than the reference's, so the fill is not
         // idle there.
-        assert!(rungs[2].scene.row_fill() < 0.9 * base.row_fill());
+        assert!(rungs[2].scene.conduit_rows().fill < 0.9 * base.conduit_rows().fill);
     }
 }

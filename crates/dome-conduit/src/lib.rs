@@ -157,6 +157,49 @@ impl Conduit {
     }
 }
 
+/// The rows of core disks a piston feeds into a 2D conduit: as many whole
+/// disks as fit the width at a spacing that keeps any two radii of
+/// `radius × (1 ± spread)` apart, the rows that far apart too.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiskRows {
+    /// Centre spacing across a row and between rows (m): `2R(1 + spread)`.
+    pub spacing: f64,
+    /// Whole disks in a row.
+    pub disks: usize,
+    /// The expected disk area of a row over the conduit area it takes
+    /// (width × spacing), dimensionless: the share of the area the piston
+    /// sweeps that it delivers as disks. A disk's mean area is
+    /// `π R² (1 + spread²/3)` for radii uniform in `R(1 ± spread)`.
+    pub fill: f64,
+}
+
+impl DiskRows {
+    /// Rows across a conduit of width `width` (m) for disks of mean radius
+    /// `radius` (m) and relative half-range `spread`.
+    ///
+    /// ```
+    /// use dome_conduit::DiskRows;
+    /// // 9 disks of 3.3 m spacing across 30 m; at 3 m, 4 fit where 5
+    /// // would need 33 m: 11 % less.
+    /// let fine = DiskRows::new(30.0, 1.5, 0.1);
+    /// assert_eq!(fine.disks, 9);
+    /// assert!((fine.fill - 0.645).abs() < 1e-3);
+    /// let coarse = DiskRows::new(30.0, 3.0, 0.1);
+    /// assert_eq!(coarse.disks, 4);
+    /// assert!((coarse.fill - 0.573).abs() < 1e-3);
+    /// ```
+    pub fn new(width: f64, radius: f64, spread: f64) -> Self {
+        let spacing = 2.0 * radius * (1.0 + spread);
+        let disks = ((width - 0.02 * radius) / spacing).floor() as usize;
+        let disk = PI * radius * radius * (1.0 + spread * spread / 3.0);
+        Self {
+            spacing,
+            disks,
+            fill: disks as f64 * disk / (width * spacing),
+        }
+    }
+}
+
 /// A 3D eruption rate history `Q(t)` (m³/s, t in s from the start).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "snake_case", tag = "kind")]

@@ -1,7 +1,7 @@
 //! The scene: everything a run needs, as TOML (unknown fields refused).
 
 use dome_bond::{DashpotScheme, Rheology};
-use dome_conduit::FlowHistory;
+use dome_conduit::{DiskRows, FlowHistory};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SceneError;
@@ -274,7 +274,7 @@ pub struct ParticleSizes {
     /// (dimensionless, in (0, 0.9]). Absent (the default, which keeps the
     /// scenes' results): the piston rises at the history's ascent speed,
     /// and the delivered area is the fill of a row, whole disks of
-    /// spacing `2R(1 + spread)` across the conduit (`Scene::row_fill`).
+    /// spacing `2R(1 + spread)` across the conduit (`Scene::conduit_rows`).
     /// That fill depends on how many disks fit: in a 30 m conduit 0.645
     /// at R = 1.5, 2.25 and 4.5 m, but 0.573 at 3 m, so a 3 m dome gets
     /// 11 % less magma. Given: the piston rises `feed_fill / row_fill`
@@ -657,42 +657,12 @@ impl Scene {
         std::f64::consts::PI * self.geometry.conduit_radius_3d.powi(2) / self.geometry.conduit_width
     }
 
-    /// The spacing of the disks in a conduit row, across and between rows
-    /// (m): `2R(1 + spread)`, so that no two disks of a new row overlap.
-    pub fn conduit_row_spacing(&self) -> f64 {
-        2.0 * self.particles.radius * (1.0 + self.particles.spread)
-    }
-
-    /// The whole disks in a conduit row: as many as fit the width at
-    /// `conduit_row_spacing`.
-    pub fn conduit_row_disks(&self) -> usize {
-        let margin = 0.02 * self.particles.radius;
-        ((self.geometry.conduit_width - margin) / self.conduit_row_spacing()).floor() as usize
-    }
-
-    /// The expected disk area of a conduit row over the conduit area it
-    /// takes (width × row spacing), dimensionless: the share of the
-    /// area the piston sweeps that it delivers as disks, when
-    /// `particles.feed_fill` is absent. Radii are uniform in
-    /// `R(1 ± spread)`, so a disk's mean area is `π R² (1 + spread²/3)`.
-    ///
-    /// ```
-    /// use dome_sim::Scene;
-    /// let mut scene = Scene::builtin("shv_0.6")?;
-    /// // 9 disks of 3.3 m spacing across the 30 m conduit.
-    /// assert_eq!(scene.conduit_row_disks(), 9);
-    /// assert!((scene.row_fill() - 0.645).abs() < 1e-3);
-    /// // At 3 m, 4 fit where 5 would need 33 m: 11 % less.
-    /// scene.set("particles.radius", "3.0")?;
-    /// assert_eq!(scene.conduit_row_disks(), 4);
-    /// assert!((scene.row_fill() - 0.573).abs() < 1e-3);
-    /// # Ok::<(), dome_sim::SceneError>(())
-    /// ```
-    pub fn row_fill(&self) -> f64 {
+    /// The conduit's rows of core disks (`dome_conduit::DiskRows`): their
+    /// spacing, disks per row, and the share of the swept area they fill
+    /// when `particles.feed_fill` is absent.
+    pub fn conduit_rows(&self) -> DiskRows {
         let p = self.particles;
-        let disk = std::f64::consts::PI * p.radius.powi(2) * (1.0 + p.spread.powi(2) / 3.0);
-        let spacing = self.conduit_row_spacing();
-        self.conduit_row_disks() as f64 * disk / (self.geometry.conduit_width * spacing)
+        DiskRows::new(self.geometry.conduit_width, p.radius, p.spread)
     }
 
     /// Check every value; the error names the field, the value and what is allowed.

@@ -1,6 +1,7 @@
 //! The simulation: a dome of disks fed through a conduit by a piston.
 
 use dome_bond::{BondLaw, BondSet, Reforming, Rheology};
+use dome_conduit::DiskRows;
 use dome_contact::glam::DVec2;
 use dome_contact::{
     ContactLaw, ContactModel, Dashpot, Engine, EngineConfig, Fixity, ParticleSpec, TimeStep, Wall,
@@ -168,7 +169,7 @@ impl Simulation {
             engine.add_wall(Wall::polyline(vertices, ROCK))?;
         }
         let r = scene.particles.radius;
-        let row_height = scene.conduit_row_spacing();
+        let row_height = scene.conduit_rows().spacing;
         let bond = BondLaw {
             radius_multiplier: 1.0,
             normal_stiffness: scene.bonds.stiffness,
@@ -373,8 +374,9 @@ impl Simulation {
     /// A row of core disks across the conduit at height `y`; fixed and
     /// moving up at the ascent speed if `piston`.
     fn add_row(&mut self, y: f64, piston: bool) -> Result<Vec<usize>, SimError> {
-        let spacing = self.scene.conduit_row_spacing();
-        let n = self.scene.conduit_row_disks();
+        let DiskRows {
+            spacing, disks: n, ..
+        } = self.scene.conduit_rows();
         let x0 = -0.5 * (n as f64 - 1.0) * spacing;
         let density = self.scene.materials.core.density * self.scene.run.mass_scaling;
         let mut added = Vec::with_capacity(n);
@@ -526,18 +528,13 @@ impl Simulation {
             / self.feed_speedup()
     }
 
-    /// The share of the swept area a conduit row fills (`Scene::row_fill`).
-    pub fn row_fill(&self) -> f64 {
-        self.scene.row_fill()
-    }
-
     /// The piston's speed over the history's ascent speed: 1, or
-    /// `feed_fill / row_fill` (dimensionless).
+    /// `feed_fill` over the rows' fill (dimensionless).
     pub fn feed_speedup(&self) -> f64 {
         self.scene
             .particles
             .feed_fill
-            .map_or(1.0, |fill| fill / self.row_fill())
+            .map_or(1.0, |fill| fill / self.scene.conduit_rows().fill)
     }
 
     /// One step: the piston moves at the ascent speed of the history (times

@@ -506,16 +506,16 @@ fn the_conduit_delivers_the_feed_fill_whatever_the_disk_size() {
         Simulation::new(scene).unwrap()
     };
     approx::assert_relative_eq!(
-        at(1.5, None).row_fill(),
+        at(1.5, None).scene().conduit_rows().fill,
         fill_of(9.0, 1.5),
         max_relative = 1e-12
     );
     approx::assert_relative_eq!(
-        at(3.0, None).row_fill(),
+        at(3.0, None).scene().conduit_rows().fill,
         fill_of(4.0, 3.0),
         max_relative = 1e-12
     );
-    assert!((at(3.0, None).row_fill() - 0.573).abs() < 1e-3);
+    assert!((at(3.0, None).scene().conduit_rows().fill - 0.573).abs() < 1e-3);
     assert_eq!(at(3.0, None).feed_speedup(), 1.0);
 
     let area = |sim: &Simulation| -> f64 {
@@ -530,7 +530,7 @@ fn the_conduit_delivers_the_feed_fill_whatever_the_disk_size() {
     let mut added = Vec::new();
     for feed_fill in [None, Some(0.8)] {
         let mut sim = at(3.0, feed_fill);
-        let fill = feed_fill.unwrap_or_else(|| sim.row_fill());
+        let fill = feed_fill.unwrap_or_else(|| sim.scene().conduit_rows().fill);
         let before = area(&sim);
         sim.run_until(1800.0, |_, _| true).unwrap();
         let r = sim.records().last().unwrap();
