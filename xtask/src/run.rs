@@ -161,6 +161,11 @@ pub fn run(args: &Args) -> Result<()> {
     let wall = started.elapsed().as_secs_f64();
     output::write_time_series(&out.join("time_series.csv"), sim.records())
         .map_err(|e| anyhow::anyhow!("{e}"))?;
+    output::write_events(&out.join("events.csv"), sim.events())
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    for (time, event) in sim.events() {
+        say!("event at t = {time:.0} s: {event}");
+    }
     for picture in ["dome.svg", "dome.png"] {
         output::write_snapshot(&out.join(picture), &sim).map_err(|e| anyhow::anyhow!("{e}"))?;
     }
@@ -183,6 +188,13 @@ pub fn run(args: &Args) -> Result<()> {
             "tau0a = {:.3e} Pa, erupted {:.3e} m3 (history {:.3e}), dome {:.3e} m3, core {}, talus {}, bonds {}",
             r.tau0a, r.erupted_volume, r.history_volume, r.dome_volume, r.core, r.talus, r.bonds
         );
+        if sim.scene().run.adaptive_mass_scaling.is_some() {
+            say!(
+                "mass scaling {:.4e} at the end (run.mass_scaling {:.4e})",
+                sim.mass_scaling(),
+                sim.scene().run.mass_scaling
+            );
+        }
     }
     print_time_shares(&sim, first_stats, first_record, wall);
     say!("wrote {}", out.display());

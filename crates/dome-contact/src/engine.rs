@@ -968,6 +968,43 @@ impl Engine {
         Ok(())
     }
 
+    /// Change the mass scaling by `factor`: every mass and moment of
+    /// inertia times `factor`, gravity over it, so that weights, contact
+    /// forces and stresses are unchanged and only inertia grows (or
+    /// shrinks). Velocities are kept. The step is resolved again at the
+    /// next step (the critical step grows as `√factor`); with a
+    /// [`TimeStep::Fixed`] step that check may refuse it.
+    ///
+    /// ```
+    /// use dome_contact::{glam::DVec2, ContactLaw, ContactModel, Engine, EngineConfig, ParticleSpec};
+    ///
+    /// let mut engine = Engine::new(EngineConfig::default(), ContactModel::uniform(ContactLaw::default()).unwrap()).unwrap();
+    /// engine.add_particle(ParticleSpec::new(DVec2::ZERO, 1.0, 2500.0)).unwrap();
+    /// let weight = engine.particles().mass()[0] * engine.config().gravity;
+    /// engine.scale_inertia(100.0).unwrap();
+    /// assert_eq!(engine.particles().mass()[0] * engine.config().gravity, weight);
+    /// assert!(engine.scale_inertia(-1.0).is_err());
+    /// ```
+    pub fn scale_inertia(&mut self, factor: f64) -> Result<(), ContactError> {
+        positive("scale_inertia.factor", factor)?;
+        let config = EngineConfig {
+            gravity: self.config.gravity / factor,
+            ..self.config
+        };
+        config.validate()?;
+        self.config = config;
+        let p = &mut self.particles;
+        for ((body, mass), inv_inertia) in
+            p.body.iter_mut().zip(&mut p.mass).zip(&mut p.inv_inertia)
+        {
+            *mass *= factor;
+            body.inv_mass /= factor;
+            *inv_inertia /= factor;
+        }
+        self.dt = None;
+        Ok(())
+    }
+
     /// Give particle `i` another material (a phase change): its contacts
     /// follow the new material's laws from the next step on. Refused, and
     /// nothing changed, if the new material's laws make the step in use

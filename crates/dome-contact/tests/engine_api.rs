@@ -434,3 +434,76 @@ fn touching_average_weights_a_disk_and_the_disks_it_touches() {
     assert_eq!(avg[2], 30.0);
     assert!(e.touching_average(&[1.0]).is_none());
 }
+
+/// A mass-scaling change keeps weights and forces and changes only inertia:
+/// a disk at rest on the floor keeps its overlap `m g / k_n`, the critical
+/// step grows as `√factor`, and a free disk beside it falls `factor` times
+/// slower, exactly (constant force, central differences).
+#[test]
+fn scaling_the_inertia_keeps_the_weights_and_slows_the_motion() {
+    let g = 9.81;
+    let mut e = engine(EngineConfig {
+        gravity: DVec2::new(0.0, -g),
+        local_damping: 0.7,
+        ..EngineConfig::default()
+    });
+    e.add_wall(Wall::polyline(
+        vec![DVec2::new(-10.0, 0.0), DVec2::new(10.0, 0.0)],
+        0,
+    ))
+    .unwrap();
+    let resting = e
+        .add_particle(
+            ParticleSpec::new(DVec2::new(0.0, 1.5), 1.5, 2500.0).with_fixity(Fixity::NO_ROTATION),
+        )
+        .unwrap();
+    let overlap = |e: &Engine| 1.5 - e.particles().position(resting).y;
+    e.run(20_000).unwrap();
+    let expected = e.particles().mass()[resting] * g / ContactLaw::default().normal_stiffness;
+    assert!((overlap(&e) / expected - 1.0).abs() < 0.01);
+    let critical = e.critical_time_step();
+    let mass = e.particles().mass()[resting];
+
+    e.scale_inertia(100.0).unwrap();
+    assert_eq!(e.particles().mass()[resting], 100.0 * mass);
+    approx::assert_relative_eq!(e.config().gravity.y, -g / 100.0, max_relative = 1e-15);
+    approx::assert_relative_eq!(
+        e.critical_time_step(),
+        10.0 * critical,
+        max_relative = 1e-12
+    );
+    let dt = e.resolve_time_step().unwrap();
+    // Heavier, not pressed harder: still at rest on the same overlap.
+    e.run(20_000).unwrap();
+    assert!((overlap(&e) / expected - 1.0).abs() < 0.01);
+    assert!(e.particles().velocity(resting).length() < 1e-6);
+
+    // A free disk, undamped, scaled before its first step: it falls at
+    // g / 100, x(t) = x0 − (g/100) t²/2 exactly.
+    let mut free = engine(EngineConfig {
+        gravity: DVec2::new(0.0, -g),
+        local_damping: 0.0,
+        time_step: TimeStep::Fixed(dt),
+        ..EngineConfig::default()
+    });
+    free.add_particle(ParticleSpec::new(DVec2::new(5.0, 100.0), 1.0, 2500.0))
+        .unwrap();
+    free.scale_inertia(100.0).unwrap();
+    free.run(1000).unwrap();
+    let t = free.time();
+    let drop = 100.0 - free.particles().position(0).y;
+    approx::assert_relative_eq!(drop, 0.5 * (g / 100.0) * t * t, max_relative = 1e-9);
+
+    // Not a factor.
+    for bad in [0.0, -2.0, f64::NAN, f64::INFINITY] {
+        assert_eq!(
+            field_of(e.scale_inertia(bad).unwrap_err()),
+            "scale_inertia.factor"
+        );
+    }
+    assert_eq!(
+        e.particles().mass()[resting],
+        100.0 * mass,
+        "a refusal changes nothing"
+    );
+}

@@ -43,7 +43,8 @@ pub use dome_phase as phase;
 pub use error::{SceneError, SimError};
 pub use glam;
 pub use scene::{
-    Bonds, Geometry, Material, Materials, Mixing, ParticleSizes, PhaseSettings, QuasiStatic,
-    Region, RegionMaterial, RunSettings, Scene, Sleep, StepControl, StrengthChange, StressReading,
+    AdaptiveMassScaling, Bonds, Geometry, Material, Materials, Mixing, ParticleSizes,
+    PhaseSettings, QuasiStatic, Region, RegionMaterial, RunSettings, Scene, Sleep, StepControl,
+    StrengthChange, StressReading,
 };
 pub use sim::{Record, Simulation, CORE, ROCK, TALUS};

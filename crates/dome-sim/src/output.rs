@@ -19,6 +19,21 @@ pub fn write_time_series(
     Ok(())
 }
 
+/// Write the run's events (the guard's warnings, strength changes, mass
+/// scaling changes: [`Simulation::events`]) as CSV: `time` (s) and `event`.
+pub fn write_events(
+    path: &Path,
+    events: &[(f64, String)],
+) -> Result<(), Box<dyn std::error::Error>> {
+    let mut w = csv::Writer::from_path(path)?;
+    w.write_record(["time", "event"])?;
+    for (time, event) in events {
+        w.write_record([time.to_string(), event.clone()])?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
 /// How the disks of a picture are coloured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Colouring {

@@ -382,6 +382,7 @@ pub struct RunSettings {
     /// Inertial mass over true mass (≥ 1). Gravity is divided by it, so
     /// weights and stresses are unchanged; only inertia grows, which lets the
     /// step grow by its square root (quasi-static acceleration, MODEL.md §10).
+    /// With `adaptive_mass_scaling`, the starting and smallest value.
     pub mass_scaling: f64,
     /// Eruption time per mechanical time (≥ 1): the flow history is played
     /// this much faster and the plastic viscosity of `rate` bonds divided by
@@ -405,6 +406,11 @@ pub struct RunSettings {
     /// Default off.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sleep: Option<Sleep>,
+    /// The mass scaling raised as the dome grows, to hold the extrusion's
+    /// inertial number at a target (`run.mass_scaling` is then the
+    /// smallest value). Default off: `run.mass_scaling` throughout.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adaptive_mass_scaling: Option<AdaptiveMassScaling>,
     /// Simulated time between outputs (s).
     pub output_interval: f64,
 }
@@ -452,6 +458,42 @@ pub struct Sleep {
     /// A sleeper wakes when the net force on it exceeds this fraction of
     /// its weight (dimensionless, > 0).
     pub wake_imbalance: f64,
+}
+
+/// Mass scaling that follows the quasi-static guard's inertial number,
+/// `I = γ̇ d √(ρ s / p)` (`Simulation::inertial_number`), instead of being
+/// fixed. `I` falls as the dome grows (the pressure `ρ g H` grows, and a
+/// waning feed slows the shear), so a scaling that is safe on the first
+/// day leaves the later, larger and costlier dome with far more inertia
+/// headroom than it needs. At every record the scaling is set to
+/// `s = (I_target / I₁)²`, `I₁` the inertial number at `s = 1`, bounded
+/// to `[run.mass_scaling, max]`, and changed only when that differs from
+/// the scaling in use by more than 5 % (each change is an event). The
+/// masses and inertias follow and gravity is divided by the new scaling
+/// (`Engine::scale_inertia`: weights and stresses unchanged). An adaptive
+/// step is set to the scene's fraction of the new critical step; a fixed
+/// one grows by `√` of the change, as the critical step does, and is
+/// checked against it. Not with the `paper` rheology, whose viscosity is
+/// tied to the step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdaptiveMassScaling {
+    /// The inertial number to hold (dimensionless, > 0 and below
+    /// `run.quasi_static.stop`). Default 5e-4: the SHV runs at 3 m that
+    /// stayed within 5 % of the reference ran at 4–7e-4 after the first day
+    /// (docs/speed-accuracy.md).
+    pub inertial_number: f64,
+    /// The largest mass scaling allowed (≥ `run.mass_scaling`). Default 1e5.
+    pub max: f64,
+}
+
+impl Default for AdaptiveMassScaling {
+    fn default() -> Self {
+        Self {
+            inertial_number: 5e-4,
+            max: 1e5,
+        }
+    }
 }
 
 impl Default for Sleep {
@@ -939,6 +981,30 @@ impl Scene {
                 value: q.stop,
                 allowed: "at least run.quasi_static.warn",
             });
+        }
+        if let Some(a) = r.adaptive_mass_scaling {
+            let i = a.inertial_number;
+            if !(i.is_finite() && i > 0.0 && i < q.stop) {
+                return Err(SceneError::InvalidValue {
+                    field: "run.adaptive_mass_scaling.inertial_number",
+                    value: i,
+                    allowed: "> 0 and below run.quasi_static.stop",
+                });
+            }
+            if !(a.max.is_finite() && a.max >= s) {
+                return Err(SceneError::InvalidValue {
+                    field: "run.adaptive_mass_scaling.max",
+                    value: a.max,
+                    allowed: "finite and at least run.mass_scaling",
+                });
+            }
+            if matches!(self.bonds.rheology, Rheology::Paper) {
+                return Err(SceneError::Conflict {
+                    field: "run.adaptive_mass_scaling",
+                    value: "set",
+                    reason: "the paper's rheology ties its viscosity to the step (Eq. 5); use rate",
+                });
+            }
         }
         if let Some(sleep) = r.sleep {
             positive("run.sleep.speed_ratio", sleep.speed_ratio)?;

@@ -354,7 +354,7 @@ impl Simulation {
                         continue;
                     }
                     let radius = self.draw_radius();
-                    let spec = ParticleSpec::new(c, radius, density * self.scene.run.mass_scaling)
+                    let spec = ParticleSpec::new(c, radius, density * self.mass_scaling())
                         .with_material(material);
                     self.engine.add_particle(spec)?;
                 }
@@ -378,7 +378,7 @@ impl Simulation {
             spacing, disks: n, ..
         } = self.scene.conduit_rows();
         let x0 = -0.5 * (n as f64 - 1.0) * spacing;
-        let density = self.scene.materials.core.density * self.scene.run.mass_scaling;
+        let density = self.scene.materials.core.density * self.mass_scaling();
         let mut added = Vec::with_capacity(n);
         for k in 0..n {
             let radius = self.draw_radius();
@@ -730,6 +730,61 @@ impl Simulation {
             .collect()
     }
 
+    /// The mass scaling in use (inertial over true mass, ≥ 1):
+    /// `run.mass_scaling`, or the value `run.adaptive_mass_scaling` has
+    /// set it to. An adapted scaling is read back from the engine's gravity,
+    /// `G / s`, the one place it is kept, so that a resumed run reads the
+    /// same value as the run it continues.
+    pub fn mass_scaling(&self) -> f64 {
+        if self.scene.run.adaptive_mass_scaling.is_none() {
+            return self.scene.run.mass_scaling;
+        }
+        G / -self.engine.config().gravity.y
+    }
+
+    /// `run.adaptive_mass_scaling`, at each record: the scaling that holds
+    /// the target inertial number, within its bounds, if it differs from
+    /// the one in use by more than 5 %.
+    fn adapt_mass_scaling(&mut self) -> Result<(), SimError> {
+        let Some(adaptive) = self.scene.run.adaptive_mass_scaling else {
+            return Ok(());
+        };
+        let s = self.mass_scaling();
+        let unscaled = self.inertial_number() / s.sqrt();
+        let wanted = if unscaled > 0.0 {
+            (adaptive.inertial_number / unscaled).powi(2)
+        } else {
+            adaptive.max
+        };
+        let next = wanted.clamp(self.scene.run.mass_scaling, adaptive.max);
+        if (next / s - 1.0).abs() <= 0.05 {
+            return Ok(());
+        }
+        let step = self.engine.time_step();
+        self.engine.scale_inertia(next / s)?;
+        // The critical step grows as √s: an adaptive step is the scene's
+        // fraction of the new estimate; a fixed one grows by the same √,
+        // keeping its share of the critical step (checked again here).
+        let time_step = match (self.scene.run.time_step_control, step) {
+            (StepControl::Fixed, Some(dt)) => TimeStep::Fixed(dt * (next / s).sqrt()),
+            _ => TimeStep::Fraction(self.scene.run.time_step_fraction),
+        };
+        self.engine.set_time_step(time_step)?;
+        if !self.engine.particles().is_empty() {
+            self.engine.resolve_time_step_with(&self.bonds)?;
+        }
+        let now = self.mass_scaling();
+        self.events.push((
+            self.time(),
+            format!(
+                "mass scaling {s:.4e} -> {now:.4e} (inertial number {:.3e}, run.adaptive_mass_scaling.inertial_number = {:.1e})",
+                self.inertial_number(),
+                adaptive.inertial_number
+            ),
+        ));
+        Ok(())
+    }
+
     /// The inertial number of the extrusion, `I = γ̇ d √(ρ s / p)` (MiDi
     /// 2004), at this moment: `γ̇ = c v / L` the shear the feeding imposes
     /// across the conduit (`v` the piston's ascent speed in eruption time,
@@ -754,7 +809,10 @@ impl Simulation {
             .map_or(0.0, |r| r.height)
             .max(g.conduit_width);
         let pressure = rho * G * height;
-        shear_rate * 2.0 * self.scene.particles.radius * (rho * run.mass_scaling / pressure).sqrt()
+        shear_rate
+            * 2.0
+            * self.scene.particles.radius
+            * (rho * self.mass_scaling() / pressure).sqrt()
     }
 
     /// The quasi-static guard, at each phase check: an event when the
@@ -769,7 +827,7 @@ impl Simulation {
                 time,
                 inertial_number: i,
                 bound: q.stop,
-                mass_scaling: self.scene.run.mass_scaling,
+                mass_scaling: self.mass_scaling(),
                 time_compression: self.scene.run.time_compression,
             });
         }
@@ -802,6 +860,7 @@ impl Simulation {
             let r = self.record()?;
             self.records.push(r);
             self.apply_schedule(&r)?;
+            self.adapt_mass_scaling()?;
             if !observe(self, &r) {
                 return Ok(());
             }
@@ -822,6 +881,7 @@ impl Simulation {
             self.records.push(r);
             self.inertial_peak = 0.0;
             self.apply_schedule(&r)?;
+            self.adapt_mass_scaling()?;
             if !observe(self, &r) {
                 break;
             }
@@ -850,7 +910,7 @@ impl Simulation {
         } else {
             f64::NAN
         };
-        let s = self.scene.run.mass_scaling;
+        let s = self.mass_scaling();
         let core = p.bodies().iter().filter(|b| b.material == CORE).count();
         Ok(Record {
             time: self.time(),

@@ -558,3 +558,119 @@ fn the_conduit_delivers_the_feed_fill_whatever_the_disk_size() {
         }
     }
 }
+
+/// The quick scene with its feed waning from 20 to 8 m³/s over the 1,800 s,
+/// so that the extrusion's inertial number falls as the run goes on.
+fn quick_waning(adaptive: Option<(f64, f64)>) -> Scene {
+    let mut scene = quick(1.0);
+    scene
+        .set(
+            "feeding",
+            "{ kind = \"linear\", initial = 20.0, slope = -6.667e-3 }",
+        )
+        .unwrap();
+    if let Some((target, max)) = adaptive {
+        scene
+            .set(
+                "run.adaptive_mass_scaling",
+                &format!("{{ inertial_number = {target}, max = {max} }}"),
+            )
+            .unwrap();
+    }
+    scene
+}
+
+#[test]
+fn adaptive_mass_scaling_holds_the_inertial_number_and_keeps_the_weights() {
+    let fixed = run(quick_waning(None), 1800.0).unwrap();
+    // At s = 25 the waning feed takes the inertial number from its first
+    // value down to about 0.4 of it; hold the first value throughout.
+    let first = fixed.records()[1].inertial_number;
+    let last = fixed.records().last().unwrap().inertial_number;
+    assert!(last < 0.5 * first, "{first:e} to {last:e}");
+    let adaptive = run(quick_waning(Some((first, 1e4))), 1800.0).unwrap();
+    // Held within the 5 % band (the peak of the records' phase checks,
+    // 2.5 % in the inertial number), by a scaling that grew as the feed
+    // waned, each change an event.
+    for r in &adaptive.records()[1..] {
+        approx::assert_relative_eq!(r.inertial_number, first, max_relative = 0.026);
+    }
+    let s = adaptive.mass_scaling();
+    assert!(s > 4.0 * 25.0, "mass scaling {s} at the end");
+    let changes = adaptive
+        .events()
+        .iter()
+        .filter(|(_, e)| e.starts_with("mass scaling"))
+        .count();
+    assert!(changes >= 5, "{:?}", adaptive.events());
+    // The engine's gravity is G / s: the weights are those of the true masses.
+    let engine = adaptive.engine();
+    let weight: f64 = engine.particles().mass().iter().sum::<f64>() * -engine.config().gravity.y;
+    let true_mass: f64 = engine
+        .particles()
+        .bodies()
+        .iter()
+        .map(|b| 2500.0 * std::f64::consts::PI * b.radius * b.radius * adaptive.scene().thickness())
+        .sum();
+    approx::assert_relative_eq!(weight, true_mass * 9.81, max_relative = 1e-9);
+    // Fewer steps for the same eruption (the step grows as √s ∝ 1/Q: 0.7
+    // of the steps, had the scaling followed the feed continuously rather
+    // than at each record and past the 5 % band), the same erupted volume.
+    let (a, f) = (
+        adaptive.records().last().unwrap(),
+        fixed.records().last().unwrap(),
+    );
+    assert!(
+        (a.step as f64) < 0.8 * f.step as f64,
+        "{} steps against {}",
+        a.step,
+        f.step
+    );
+    approx::assert_relative_eq!(a.erupted_volume, a.history_volume, max_relative = 0.02);
+    eprintln!(
+        "adaptive: s 25 -> {s:.0}, {} steps against {}; H {:.1} against {:.1} m, R_2D {:.1} against {:.1} m",
+        a.step, f.step, a.height, f.height, a.radius_2d, f.radius_2d
+    );
+}
+
+#[test]
+fn adaptive_mass_scaling_stays_within_its_bounds() {
+    // A target below the scene's own inertial number: the floor,
+    // `run.mass_scaling`, throughout, and nothing changes.
+    let below = run(quick_waning(Some((1e-6, 1e4))), 240.0).unwrap();
+    approx::assert_relative_eq!(below.mass_scaling(), 25.0, max_relative = 1e-15);
+    assert!(below.events().is_empty(), "{:?}", below.events());
+    // A target far above it: the ceiling.
+    let capped = run(quick_waning(Some((5e-3, 40.0))), 240.0).unwrap();
+    approx::assert_relative_eq!(capped.mass_scaling(), 40.0, max_relative = 1e-12);
+}
+
+#[test]
+fn bad_adaptive_mass_scaling_settings_are_refused_with_their_field() {
+    let field = |setting: &str, value: &str| {
+        let mut scene = quick(1.0);
+        match scene.set(setting, value) {
+            Err(SceneError::InvalidValue { field, .. }) => field,
+            Err(SceneError::Conflict { field, .. }) => field,
+            other => panic!("{setting} = {value}: {other:?}"),
+        }
+    };
+    for bad in ["0", "-1e-4", "nan", "0.5"] {
+        assert_eq!(
+            field("run.adaptive_mass_scaling.inertial_number", bad),
+            "run.adaptive_mass_scaling.inertial_number",
+            "{bad}"
+        );
+    }
+    // Below the scene's floor of 25.
+    assert_eq!(
+        field("run.adaptive_mass_scaling.max", "10"),
+        "run.adaptive_mass_scaling.max"
+    );
+    let mut paper = quick(1.0);
+    paper.set("bonds.rheology", "\"paper\"").unwrap();
+    match paper.set("run.adaptive_mass_scaling.inertial_number", "1e-3") {
+        Err(SceneError::Conflict { field, .. }) => assert_eq!(field, "run.adaptive_mass_scaling"),
+        other => panic!("{other:?}"),
+    }
+}

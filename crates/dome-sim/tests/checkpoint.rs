@@ -135,3 +135,59 @@ fn a_damaged_checkpoint_is_refused() {
     assert!(Simulation::resume(&garbage).is_err());
     assert!(Simulation::resume(&bytes).is_ok());
 }
+
+/// The adaptive mass scaling is kept in the engine's gravity: a run resumed
+/// after some changes of it, and going through more, matches the
+/// uninterrupted one in every bit (record times, masses of the disks that
+/// enter after the resume, steps).
+#[test]
+fn a_resumed_run_with_an_adaptive_mass_scaling_is_bit_identical() {
+    let make = || {
+        let mut scene = Scene::builtin("quick").unwrap();
+        scene
+            .set(
+                "feeding",
+                "{ kind = \"linear\", initial = 20.0, slope = -6.667e-3 }",
+            )
+            .unwrap();
+        scene
+            .set("run.adaptive_mass_scaling.inertial_number", "1e-3")
+            .unwrap();
+        Simulation::new(scene).unwrap()
+    };
+    let mut straight = make();
+    straight.run_until(600.0, |_, _| true).unwrap();
+    // Checkpointed at a record, as `cargo xtask run` does.
+    let mut first = make();
+    let mut bytes = Vec::new();
+    first
+        .run_until(600.0, |sim, r| {
+            if r.time < 240.0 {
+                return true;
+            }
+            bytes = sim.checkpoint().unwrap();
+            false
+        })
+        .unwrap();
+    let changes = |sim: &Simulation| sim.events().len();
+    assert!(changes(&first) >= 2, "{:?}", first.events());
+    drop(first);
+    let mut resumed = Simulation::resume(&bytes).unwrap();
+    resumed.run_until(600.0, |_, _| true).unwrap();
+    assert!(changes(&resumed) > 3, "{:?}", resumed.events());
+    assert_eq!(resumed.events(), straight.events());
+    assert_eq!(
+        resumed.mass_scaling().to_bits(),
+        straight.mass_scaling().to_bits()
+    );
+    assert_eq!(state(&resumed), state(&straight));
+    let masses = |sim: &Simulation| -> Vec<u64> {
+        sim.engine()
+            .particles()
+            .mass()
+            .iter()
+            .map(|m| m.to_bits())
+            .collect()
+    };
+    assert_eq!(masses(&resumed), masses(&straight));
+}

@@ -56,3 +56,29 @@ fn outputs_are_written_and_the_vtu_reads_back() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The events read back from `events.csv` as the run recorded them, text
+/// with commas and quotes included.
+#[test]
+fn the_events_read_back_from_their_csv() {
+    let mut scene = Scene::builtin("quick").unwrap();
+    scene
+        .set("run.adaptive_mass_scaling.inertial_number", "1e-3")
+        .unwrap();
+    let mut sim = Simulation::new(scene).unwrap();
+    sim.run_until(120.0, |_, _| true).unwrap();
+    assert!(!sim.events().is_empty());
+    let mut events = sim.events().to_vec();
+    events.push((1.5, "a \"quoted\", comma'd event".to_string()));
+    let dir = std::env::temp_dir().join(format!("dome-sim-events-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("events.csv");
+    output::write_events(&path, &events).unwrap();
+    let back: Vec<(f64, String)> = csv::Reader::from_path(&path)
+        .unwrap()
+        .deserialize()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    assert_eq!(back, events);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
