@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use dome_sim::bond::DashpotScheme;
-use dome_sim::{Record, Scene, Simulation, StepControl};
+use dome_sim::{AdaptiveMassScaling, Record, Scene, Simulation, StepControl};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -77,6 +77,10 @@ enum Device {
     /// none with a talus restitution of 0.5 instead: the stable step grows
     /// by up to √(1+α), the avalanches are braked less.
     LocalDamping,
+    /// The mass scaling raised at each record to hold the inertial number
+    /// at 2.5 × 10⁻⁴, 5 × 10⁻⁴ and 10⁻³ (`run.adaptive_mass_scaling`),
+    /// from the reference's scaling up.
+    AdaptiveMassScaling,
     /// The scene's own settings.
     SceneDefaults,
 }
@@ -94,11 +98,12 @@ impl Device {
             Device::AdaptiveStep => "adaptive step",
             Device::ImplicitDashpots => "implicit dashpots",
             Device::LocalDamping => "local damping",
+            Device::AdaptiveMassScaling => "adaptive mass scaling",
             Device::SceneDefaults => "scene defaults",
         }
     }
 
-    const ALL: [Device; 10] = [
+    const ALL: [Device; 11] = [
         Device::MassScaling,
         Device::TimeCompression,
         Device::TimeStep,
@@ -108,6 +113,7 @@ impl Device {
         Device::AdaptiveStep,
         Device::ImplicitDashpots,
         Device::LocalDamping,
+        Device::AdaptiveMassScaling,
         Device::SceneDefaults,
     ];
 }
@@ -265,6 +271,18 @@ fn ladder(base: &Scene, reference: &Scene, devices: &[Device]) -> Vec<Rung> {
             s.materials.talus.restitution = Some(0.5);
         },
     );
+    for target in [2.5e-4, 5e-4, 1e-3] {
+        add(
+            Device::AdaptiveMassScaling,
+            format!("adaptive s, I = {target:e}"),
+            &|s| {
+                s.run.adaptive_mass_scaling = Some(AdaptiveMassScaling {
+                    inertial_number: target,
+                    ..AdaptiveMassScaling::default()
+                })
+            },
+        );
+    }
     add(
         Device::SceneDefaults,
         format!(
@@ -666,6 +684,7 @@ where
         (Device::AdaptiveStep.label(), RGBColor(120, 60, 20)),
         (Device::ImplicitDashpots.label(), RGBColor(100, 100, 100)),
         (Device::LocalDamping.label(), RGBColor(150, 0, 200)),
+        (Device::AdaptiveMassScaling.label(), RGBColor(0, 90, 160)),
     ];
     let point = |o: &Outcome| {
         (
@@ -793,6 +812,24 @@ mod tests {
                 assert_eq!(restitution.is_some(), r.scene.run.local_damping == 0.0);
                 r.scene.validate().unwrap();
             }
+        }
+    }
+
+    #[test]
+    fn the_adaptive_mass_scaling_rungs_start_from_the_references_scaling() {
+        let base = Scene::builtin("quick").unwrap();
+        let mut reference = base.clone();
+        reference.run.mass_scaling = 2.5;
+        let rungs = ladder(&base, &reference, &[Device::AdaptiveMassScaling]);
+        let targets: Vec<f64> = rungs[1..]
+            .iter()
+            .map(|r| r.scene.run.adaptive_mass_scaling.unwrap().inertial_number)
+            .collect();
+        assert_eq!(targets, [2.5e-4, 5e-4, 1e-3]);
+        for r in &rungs[1..] {
+            r.scene.validate().unwrap();
+            assert_eq!(r.scene.run.mass_scaling, 2.5);
+            assert_eq!(r.device, "adaptive mass scaling");
         }
     }
 
