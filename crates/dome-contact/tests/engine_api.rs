@@ -437,7 +437,7 @@ fn touching_average_weights_a_disk_and_the_disks_it_touches() {
 
 /// A mass-scaling change keeps weights and forces and changes only inertia:
 /// a disk at rest on the floor keeps its overlap `m g / k_n`, the critical
-/// step grows as `√factor`, and a free disk beside it falls `factor` times
+/// step grows as `√factor`, and a free disk (undamped) falls `factor` times
 /// slower, exactly (constant force, central differences).
 #[test]
 fn scaling_the_inertia_keeps_the_weights_and_slows_the_motion() {
