@@ -537,6 +537,15 @@ impl Simulation {
             .map_or(1.0, |fill| fill / self.scene.conduit_rows().fill)
     }
 
+    /// The piston's speed (m/s, mechanical time) at eruption time `t`: the
+    /// history's ascent speed `Q / (L w_c)`, played `c` times faster, times
+    /// `feed_speedup`.
+    fn piston_speed(&self, t: f64) -> f64 {
+        self.scene.run.time_compression * self.scene.feeding.rate(t)
+            / (self.scene.geometry.conduit_width * self.scene.thickness())
+            * self.feed_speedup()
+    }
+
     /// One step: the piston moves at the ascent speed of the history (times
     /// `feed_speedup`), a new magma row enters below it when it has risen
     /// by a row, bonds and contacts act, and every `phase.interval` steps
@@ -544,14 +553,8 @@ impl Simulation {
     /// talus.
     pub fn step(&mut self) -> Result<(), SimError> {
         let t = self.time();
-        let (width, depth) = (
-            self.scene.geometry.conduit_width,
-            self.scene.geometry.conduit_depth,
-        );
-        // The history at eruption time, played `c` times faster.
-        let speed = self.scene.run.time_compression * self.scene.feeding.rate(t)
-            / (width * self.scene.thickness())
-            * self.feed_speedup();
+        let depth = self.scene.geometry.conduit_depth;
+        let speed = self.piston_speed(t);
         for &i in &self.piston {
             self.engine
                 .particles_mut()
@@ -797,12 +800,8 @@ impl Simulation {
     /// ratio, which grows as `c √s`. Dimensionless.
     pub fn inertial_number(&self) -> f64 {
         let g = &self.scene.geometry;
-        let run = self.scene.run;
         let rho = self.scene.materials.core.density;
-        let ascent = self.scene.feeding.rate(self.time())
-            / (g.conduit_width * self.scene.thickness())
-            * self.feed_speedup();
-        let shear_rate = run.time_compression * ascent.abs() / g.conduit_width;
+        let shear_rate = self.piston_speed(self.time()).abs() / g.conduit_width;
         let height = self
             .records
             .last()
