@@ -43,11 +43,12 @@ fn experiments() -> impl Iterator<Item = &'static str> {
 }
 
 /// The paper's experiment a scene reproduces: a coarse-disk variant
-/// (`shv_0.6_coarse`, or `shv_0.6_fast` at its fastest safe setting) is
-/// held against the same references as its scene.
+/// (`shv_0.6_coarse`, `shv_0.6_fast` at its fastest safe setting, or
+/// `shv_0.6_adaptive`) is held against the same references as its scene.
 fn experiment_of(name: &str) -> &str {
     name.strip_suffix("_coarse")
         .or_else(|| name.strip_suffix("_fast"))
+        .or_else(|| name.strip_suffix("_adaptive"))
         .unwrap_or(name)
 }
 
@@ -467,4 +468,25 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    /// Every built-in variant of a paper scene is held against that
+    /// scene's references.
+    #[test]
+    fn a_variant_is_held_against_its_paper_scene() {
+        for name in ["shv_0.6_coarse", "shv_0.6_fast", "shv_0.6_adaptive"] {
+            assert_eq!(super::experiment_of(name), "shv_0.6", "{name}");
+        }
+        assert_eq!(super::experiment_of("shv_0.9_coarse"), "shv_0.9");
+        assert_eq!(super::experiment_of("fig10_tau0.6"), "fig10_tau0.6");
+        for name in super::experiments() {
+            let paper = super::experiment_of(name);
+            assert!(
+                dome_sim::Scene::BUILTIN.contains(&paper),
+                "{name} -> {paper}"
+            );
+        }
+    }
 }

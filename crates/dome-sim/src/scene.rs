@@ -636,6 +636,7 @@ impl Scene {
             "shv_0.6_coarse" => include_str!("../scenes/shv_0.6_coarse.toml"),
             "shv_0.9_coarse" => include_str!("../scenes/shv_0.9_coarse.toml"),
             "shv_0.6_fast" => include_str!("../scenes/shv_0.6_fast.toml"),
+            "shv_0.6_adaptive" => include_str!("../scenes/shv_0.6_adaptive.toml"),
             other => return Err(SceneError::UnknownScene(other.to_string())),
         })
     }
@@ -645,7 +646,11 @@ impl Scene {
     /// larger disks (`shv_0.6_coarse`, `shv_0.9_coarse`: R = 4.5 m), and
     /// `shv_0.6_coarse` at its fastest safe setting (`shv_0.6_fast`: mass
     /// scaling 10³, implicit bond dashpots, talus contacts at 1 GPa, an
-    /// adaptive step at 0.96 of the stable estimate; docs/speed-accuracy.md).
+    /// adaptive step at 0.96 of the stable estimate; docs/speed-accuracy.md),
+    /// and `shv_0.6_fast` with 3 m disks fed at the 1.5 m rows' fill and a
+    /// mass scaling that follows the inertial number (`shv_0.6_adaptive`:
+    /// slower, but its single runs scatter less, and its four-seed mean came
+    /// within 5 % of the paper-resolution reference at 5, 10 and 23 days).
     pub const BUILTIN: &'static [&'static str] = &[
         "quick",
         "fig6_endogenous",
@@ -662,6 +667,7 @@ impl Scene {
         "shv_0.6_coarse",
         "shv_0.9_coarse",
         "shv_0.6_fast",
+        "shv_0.6_adaptive",
     ];
 
     /// The solidus pressure (Pa) the phase rule uses: given, or from the

@@ -198,6 +198,26 @@ fn the_fast_shv_scene_is_the_coarse_one_at_the_fastest_safe_setting() {
     assert_eq!(coarse, fast);
 }
 
+/// The adaptive SHV scene is the fast one with the three settings that
+/// sessions 22-24 measured (docs/speed-accuracy.md) and nothing else.
+#[test]
+fn the_adaptive_shv_scene_is_the_fast_one_at_3_m_with_the_fill_and_adaptive_scaling() {
+    let adaptive = Scene::builtin("shv_0.6_adaptive").unwrap();
+    let mut fast = Scene::builtin("shv_0.6_fast").unwrap();
+    fast.name = adaptive.name.clone();
+    for (path, value) in [
+        ("particles.radius", "3.0"),
+        ("particles.feed_fill", "0.6446"),
+        ("run.adaptive_mass_scaling.inertial_number", "6e-4"),
+    ] {
+        fast.set(path, value).unwrap();
+    }
+    assert_eq!(fast, adaptive);
+    // It runs: the scaling starts at its floor and the scene validates.
+    let sim = dome_sim::Simulation::new(adaptive).unwrap();
+    assert_eq!(sim.mass_scaling(), 1e3);
+}
+
 #[test]
 fn one_setting_changes_by_its_path_and_bad_ones_leave_the_scene_as_it_was() {
     let original = Scene::builtin("shv_0.6").unwrap();
