@@ -168,6 +168,10 @@ fn member(scene: &Scene, seed: u64, dir: &Path) -> Member {
                         .map_err(|e| e.to_string())
                 })
                 .and_then(|()| {
+                    output::write_events(&dir.join("events.csv"), sim.events())
+                        .map_err(|e| e.to_string())
+                })
+                .and_then(|()| {
                     output::write_snapshot(&dir.join("dome.png"), &sim).map_err(|e| e.to_string())
                 });
             if let Err(e) = written {
@@ -538,6 +542,15 @@ mod tests {
                 "seed {seed}"
             );
             assert!(dir.join(format!("seed_{seed}/time_series.csv")).exists());
+            // The seed's events (the guard's warnings, strength and scaling
+            // changes) beside its series, one row each under the header.
+            let events =
+                std::fs::read_to_string(dir.join(format!("seed_{seed}/events.csv"))).unwrap();
+            assert_eq!(
+                events.lines().count(),
+                1 + sim.events().len(),
+                "seed {seed}"
+            );
         }
         // Two draws, two domes.
         assert_ne!(
