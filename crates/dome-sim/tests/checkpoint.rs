@@ -191,3 +191,24 @@ fn a_resumed_run_with_an_adaptive_mass_scaling_is_bit_identical() {
     };
     assert_eq!(masses(&resumed), masses(&straight));
 }
+
+/// A run stopped at its duration and then run on takes the same steps as
+/// one run in one go: only the record times differ (the stopped run
+/// records at its duration, and records fall an output interval after the
+/// last one). With the adaptive mass scaling or a schedule, which act at
+/// records, the two part (docs/speed-accuracy.md, "A run stopped at its
+/// duration and run on is not the run that went on").
+#[test]
+fn a_run_stopped_at_its_duration_and_run_on_steps_as_one_run_in_one_go() {
+    let mut straight = quick();
+    straight.run_until(600.0, |_, _| true).unwrap();
+    let mut extended = quick();
+    extended.run_until(250.0, |_, _| true).unwrap();
+    let stop = extended.records().last().unwrap().time;
+    assert!(straight.records().iter().all(|r| r.time != stop));
+    extended.run_until(600.0, |_, _| true).unwrap();
+    while extended.engine().steps() < straight.engine().steps() {
+        extended.step().unwrap();
+    }
+    assert_eq!(state(&extended), state(&straight));
+}
