@@ -649,7 +649,7 @@ impl Scene {
     /// adaptive step at 0.96 of the stable estimate; docs/speed-accuracy.md),
     /// and `shv_0.6_fast` with 3 m disks fed at the 1.5 m rows' fill and a
     /// mass scaling that follows the inertial number (`shv_0.6_adaptive`:
-    /// slower, but its single runs scatter less, and its four-seed mean came
+    /// slower, but its single runs scatter less, and its six-seed mean came
     /// within 5 % of the paper-resolution reference at 5, 10 and 23 days).
     pub const BUILTIN: &'static [&'static str] = &[
         "quick",
