@@ -270,9 +270,11 @@ pub struct EngineStats {
     pub neighbour_builds: u64,
     /// Building neighbour lists (broad phase, history carried over).
     pub broad_phase_seconds: f64,
-    /// The contact law over all candidate pairs.
+    /// The contact law over all candidate pairs, and the force hook too
+    /// where it ran beside them ([`Engine::step_with_concurrent_hook`] on
+    /// more than one thread).
     pub pair_seconds: f64,
-    /// Extra force hooks.
+    /// Extra force hooks, where they ran after the contacts.
     pub hook_seconds: f64,
     /// The per-particle pass: wall contacts, force sums, local damping, kick and drift.
     pub integrate_seconds: f64,
@@ -1393,6 +1395,95 @@ impl Engine {
 
     /// Advance one step, with `hook` adding forces after the contacts.
     pub fn step_with<H: ForceHook>(&mut self, hook: &mut H) -> Result<StepInfo, StepError> {
+        let (dt, mut info) = self.begin_step(hook)?;
+        // 2. pair forces at x(t), with the velocities of t − Δt/2; then hooks.
+        let clock = std::time::Instant::now();
+        let (pass, view, force, torque) = self.split_for_hook(dt, H::ADDS_FORCES);
+        let (max_ratio, broken) = pass.run(dt);
+        let contacts_done = std::time::Instant::now();
+        if H::ADDS_FORCES {
+            hook.add_forces(&view, force, torque);
+        }
+        info.max_overlap_ratio = max_ratio;
+        info.bonds_broken += broken;
+        self.stats.pair_seconds += (contacts_done - clock).as_secs_f64();
+        self.stats.hook_seconds += contacts_done.elapsed().as_secs_f64();
+        self.finish_step(hook, dt, info)
+    }
+
+    /// [`Engine::step_with`] with the hook's forces computed while the
+    /// contacts' are: on a pool of more than one thread, the hook runs
+    /// beside the contact pass's parts (`rayon::join`), so that a second
+    /// worker is not idle while a serial hook runs. On the 2,600-disk SHV
+    /// dome (about 250 bonds) on two threads that took 0.92 × the time of
+    /// [`Engine::step_with`] (the median of five alternating stretches,
+    /// docs/speed-accuracy.md). The hook sees the bodies, not the
+    /// contacts, so the numbers are [`Engine::step_with`]'s to the bit. The
+    /// time of both goes to [`EngineStats::pair_seconds`].
+    pub fn step_with_concurrent_hook<H: ForceHook + Send>(
+        &mut self,
+        hook: &mut H,
+    ) -> Result<StepInfo, StepError> {
+        if !H::ADDS_FORCES || rayon::current_num_threads() == 1 {
+            return self.step_with(hook);
+        }
+        let (dt, mut info) = self.begin_step(hook)?;
+        let clock = std::time::Instant::now();
+        let (pass, view, force, torque) = self.split_for_hook(dt, true);
+        let ((max_ratio, broken), ()) =
+            rayon::join(|| pass.run(dt), || hook.add_forces(&view, force, torque));
+        info.max_overlap_ratio = max_ratio;
+        info.bonds_broken += broken;
+        self.stats.pair_seconds += clock.elapsed().as_secs_f64();
+        self.finish_step(hook, dt, info)
+    }
+
+    /// The contact pass, the hook's view and its force and torque buffers:
+    /// disjoint borrows of the engine, for one step of `dt` (s). The
+    /// buffers are zeroed for a hook that adds forces, else emptied (no
+    /// stale hook forces for `forces()` to report).
+    fn split_for_hook(
+        &mut self,
+        dt: f64,
+        hook_adds_forces: bool,
+    ) -> (ContactPass<'_>, EngineView<'_>, &mut [DVec2], &mut [f64]) {
+        let n = if hook_adds_forces {
+            self.particles.len()
+        } else {
+            0
+        };
+        self.extra_force.clear();
+        self.extra_force.resize(n, DVec2::ZERO);
+        self.extra_torque.clear();
+        self.extra_torque.resize(n, 0.0);
+        let arm_cut = self.arm_cut();
+        let view = EngineView {
+            bodies: &self.particles.body,
+            mass: &self.particles.mass,
+            pair_keys: &self.list.keys,
+            pair_list_version: self.pair_list_version,
+            time: self.time,
+            time_step: dt,
+            period_x: self.config.period_x,
+        };
+        let pass = ContactPass {
+            laws: &self.laws,
+            materials: self.model.materials(),
+            arm_cut,
+            bodies: &self.particles.body,
+            sleepers: self.particles.sleeping() > 0,
+            period: self.config.period_x,
+            list: &self.list,
+            history: &mut self.history,
+            pair_force: &mut self.pair_force,
+            pair_sum: &mut self.pair_sum,
+        };
+        (pass, view, &mut self.extra_force, &mut self.extra_torque)
+    }
+
+    /// The step's start: its length (resolved on the first step) and the
+    /// neighbour list, rebuilt if the last drift or a change asks for it.
+    fn begin_step<H: ForceHook>(&mut self, hook: &H) -> Result<(f64, StepInfo), StepError> {
         let dt = match self.dt {
             Some(dt) => dt,
             None => self.resolve_time_step_with(hook)?,
@@ -1403,31 +1494,17 @@ impl Engine {
             self.rebuild_neighbours();
             info.rebuilt = true;
         }
-        // 2. pair forces at x(t), with the velocities of t − Δt/2; then hooks.
-        self.compute_contact_forces(dt, &mut info);
-        let clock = std::time::Instant::now();
-        if H::ADDS_FORCES {
-            let n = self.particles.len();
-            self.extra_force.clear();
-            self.extra_force.resize(n, DVec2::ZERO);
-            self.extra_torque.clear();
-            self.extra_torque.resize(n, 0.0);
-            let view = EngineView {
-                bodies: &self.particles.body,
-                mass: &self.particles.mass,
-                pair_keys: &self.list.keys,
-                pair_list_version: self.pair_list_version,
-                time: self.time,
-                time_step: dt,
-                period_x: self.config.period_x,
-            };
-            hook.add_forces(&view, &mut self.extra_force, &mut self.extra_torque);
-        } else {
-            // No stale hook forces for `forces()` to report.
-            self.extra_force.clear();
-            self.extra_torque.clear();
-        }
-        self.stats.hook_seconds += clock.elapsed().as_secs_f64();
+        Ok((dt, info))
+    }
+
+    /// The step's end, once every force is in: the per-particle pass, the
+    /// clock, the checks for a blow-up.
+    fn finish_step<H: ForceHook>(
+        &mut self,
+        hook: &H,
+        dt: f64,
+        mut info: StepInfo,
+    ) -> Result<StepInfo, StepError> {
         // 3. per particle: walls, sums, damping, kick to t + Δt/2, drift to t + Δt.
         let clock = std::time::Instant::now();
         // The first kick is a half kick: the velocities a scene starts from
@@ -1654,89 +1731,6 @@ impl Engine {
             time: self.time,
             step: self.steps,
         }
-    }
-
-    /// Contact forces of every candidate pair into the pair buffer (walls
-    /// and the per-particle sums come in the per-particle pass).
-    fn compute_contact_forces(&mut self, dt: f64, info: &mut StepInfo) {
-        let nm = self.model.materials();
-        let laws = &self.laws[..];
-        let arm_cut = self.arm_cut();
-        let bodies = &self.particles.body[..];
-        let mut clock = std::time::Instant::now();
-        let mut lap = |slot: &mut f64| {
-            let now = std::time::Instant::now();
-            *slot += (now - clock).as_secs_f64();
-            clock = now;
-        };
-        // Contact pairs, in parallel, into the pair-indexed buffer.
-        // Contiguous parts, the same rows until the next build.
-        let pair_bounds: Vec<u32> = self
-            .list
-            .part_bounds
-            .iter()
-            .map(|&p| self.list.row_start[p as usize])
-            .collect();
-        let keys = &self.list.keys[..];
-        let sleepers = self.particles.sleeping() > 0;
-        let period = self.config.period_x;
-        // On large systems the loop scatters each pair's force into its two
-        // particles' sums as it goes (the second particle's only if it is
-        // in the same part), in pair order: the order the per-particle pass
-        // would gather them in, so the same numbers, without the gather's
-        // short loops, whose exits the branch predictor misses (cachegrind:
-        // 82 % of the column benchmark's mispredicted branches). On a few
-        // thousand disks the predictor learns them and the gather is the
-        // faster. A sleeper's pairs keep forces the loop does not visit, so
-        // with sleepers the pass gathers.
-        let scatter = !sleepers && self.particles.len() >= SCATTER_FROM_PARTICLES;
-        // Zeroed by each part in its loop, in parallel and while its lines
-        // are wanted; here only sized (empty: the pass gathers).
-        let n = if scatter { self.particles.len() } else { 0 };
-        self.pair_sum.resize(n, PairForce::default());
-        let particle_bounds = &self.list.part_bounds;
-        let sums = if scatter {
-            split_at_bounds(&mut self.pair_sum, particle_bounds)
-        } else {
-            particle_bounds.windows(2).map(|_| &mut [][..]).collect()
-        };
-        let parts: Vec<_> = split_at_bounds(&mut self.history, &pair_bounds)
-            .into_iter()
-            .zip(split_at_bounds(&mut self.pair_force, &pair_bounds))
-            .zip(sums)
-            .zip(pair_bounds.windows(2).zip(particle_bounds.iter()))
-            .map(|(((hist, out), sums), (w, &first))| {
-                let keys = &keys[w[0] as usize..w[1] as usize];
-                (keys, hist, out, sums, first as usize)
-            })
-            .collect();
-        let (max_ratio, broken) = run_parts(
-            parts,
-            (0.0f64, 0usize),
-            |a, b| (a.0.max(b.0), a.1 + b.1),
-            |(keys, hist, out, sums, first)| {
-                // One material: the law is a constant of the loop. Without
-                // sleepers the loop does not test for them.
-                // Not periodic: the separation is the plain difference.
-                let one = |_: u16, _: u16| &laws[0];
-                let many = |a: u16, b: u16| &laws[a as usize * nm + b as usize];
-                let plain = |d: DVec2| d;
-                let at = (bodies, keys, hist, out, sums, first, dt, arm_cut);
-                match (nm == 1, period) {
-                    (true, None) => pair_loop_for(sleepers, at, plain, one),
-                    (false, None) => pair_loop_for(sleepers, at, plain, many),
-                    (true, Some(l)) => {
-                        pair_loop_for(sleepers, at, move |d| nearest_image(d, l), one)
-                    }
-                    (false, Some(l)) => {
-                        pair_loop_for(sleepers, at, move |d| nearest_image(d, l), many)
-                    }
-                }
-            },
-        );
-        info.max_overlap_ratio = max_ratio;
-        info.bonds_broken += broken;
-        lap(&mut self.stats.pair_seconds);
     }
 
     /// The per-particle pass: total force (gravity, loads, pairs in pair
@@ -2517,6 +2511,103 @@ fn run_parts<P: Send, R: Send + Copy + Sync>(
         parts.into_iter().map(work).fold(identity, merge)
     } else {
         parts.into_par_iter().map(work).reduce(|| identity, merge)
+    }
+}
+
+/// The contact pass's share of the engine: the laws, the bodies and the
+/// list to read, the pair buffers to write. A force hook sees none of the
+/// buffers, so the two can run at once.
+struct ContactPass<'e> {
+    laws: &'e [LawCoefficients],
+    materials: usize,
+    arm_cut: f64,
+    bodies: &'e [Body],
+    sleepers: bool,
+    period: Option<f64>,
+    list: &'e NeighbourList,
+    history: &'e mut [ContactHistory],
+    pair_force: &'e mut [PairForce],
+    pair_sum: &'e mut Vec<PairForce>,
+}
+
+impl ContactPass<'_> {
+    /// Every candidate pair's force at step `dt` (s); the largest overlap
+    /// over the radius and the contact bonds broken.
+    fn run(self, dt: f64) -> (f64, usize) {
+        // Contact pairs, in parallel, into the pair-indexed buffer.
+        // Contiguous parts, the same rows until the next build.
+        let ContactPass {
+            laws,
+            materials: nm,
+            arm_cut,
+            bodies,
+            sleepers,
+            period,
+            list,
+            history,
+            pair_force,
+            pair_sum,
+        } = self;
+        let pair_bounds: Vec<u32> = list
+            .part_bounds
+            .iter()
+            .map(|&p| list.row_start[p as usize])
+            .collect();
+        let keys = &list.keys[..];
+        // On large systems the loop scatters each pair's force into its two
+        // particles' sums as it goes (the second particle's only if it is
+        // in the same part), in pair order: the order the per-particle pass
+        // would gather them in, so the same numbers, without the gather's
+        // short loops, whose exits the branch predictor misses (cachegrind:
+        // 82 % of the column benchmark's mispredicted branches). On a few
+        // thousand disks the predictor learns them and the gather is the
+        // faster. A sleeper's pairs keep forces the loop does not visit, so
+        // with sleepers the pass gathers.
+        let scatter = !sleepers && bodies.len() >= SCATTER_FROM_PARTICLES;
+        // Zeroed by each part in its loop, in parallel and while its lines
+        // are wanted; here only sized (empty: the pass gathers).
+        let n = if scatter { bodies.len() } else { 0 };
+        pair_sum.resize(n, PairForce::default());
+        let particle_bounds = &list.part_bounds;
+        let sums = if scatter {
+            split_at_bounds(pair_sum, particle_bounds)
+        } else {
+            particle_bounds.windows(2).map(|_| &mut [][..]).collect()
+        };
+        let parts: Vec<_> = split_at_bounds(history, &pair_bounds)
+            .into_iter()
+            .zip(split_at_bounds(pair_force, &pair_bounds))
+            .zip(sums)
+            .zip(pair_bounds.windows(2).zip(particle_bounds.iter()))
+            .map(|(((hist, out), sums), (w, &first))| {
+                let keys = &keys[w[0] as usize..w[1] as usize];
+                (keys, hist, out, sums, first as usize)
+            })
+            .collect();
+        run_parts(
+            parts,
+            (0.0f64, 0usize),
+            |a, b| (a.0.max(b.0), a.1 + b.1),
+            |(keys, hist, out, sums, first)| {
+                // One material: the law is a constant of the loop. Without
+                // sleepers the loop does not test for them.
+                // Not periodic: the separation is the plain difference.
+                let one = |_: u16, _: u16| &laws[0];
+                let many = |a: u16, b: u16| &laws[a as usize * nm + b as usize];
+                let plain = |d: DVec2| d;
+                let at = (bodies, keys, hist, out, sums, first, dt, arm_cut);
+                match (nm == 1, period) {
+                    (true, None) => pair_loop_for(sleepers, at, plain, one),
+                    (false, None) => pair_loop_for(sleepers, at, plain, many),
+                    (true, Some(l)) => {
+                        pair_loop_for(sleepers, at, move |d| nearest_image(d, l), one)
+                    }
+                    (false, Some(l)) => {
+                        pair_loop_for(sleepers, at, move |d| nearest_image(d, l), many)
+                    }
+                }
+            },
+        )
     }
 }
 

@@ -238,3 +238,69 @@ fn integrated_forces_are_every_contacts_on_a_list_of_several_parts() {
         "velocity change off the reported force by {worst:e} (relative)"
     );
 }
+
+/// A hook that reads the bodies and the list, as the bonds do: a weak
+/// spring between every candidate pair's centres, and a drag on each disk.
+struct PairSprings;
+
+impl dome_contact::ForceHook for PairSprings {
+    fn add_forces(
+        &mut self,
+        view: &dome_contact::EngineView<'_>,
+        force: &mut [DVec2],
+        torque: &mut [f64],
+    ) {
+        for &key in view.pair_keys {
+            let (i, j) = ((key >> 32) as usize, (key & 0xffff_ffff) as usize);
+            let f = 1.0e6 * view.separation(i, j);
+            force[i] += f;
+            force[j] -= f;
+        }
+        for (k, b) in view.bodies.iter().enumerate() {
+            force[k] -= 1.0e3 * b.velocity;
+            torque[k] -= 1.0e3 * b.angular_velocity;
+        }
+    }
+}
+
+/// The hook beside the contact pass (`step_with_concurrent_hook` on two
+/// threads) gives the states of the hook after it on one, to the bit.
+#[test]
+fn a_hook_beside_the_contacts_steps_as_a_hook_after_them() {
+    let steps = |threads: usize, concurrent: bool| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let mut e = pile();
+                dome_contact::on_pool_worker(|| {
+                    for _ in 0..600 {
+                        if concurrent {
+                            e.step_with_concurrent_hook(&mut PairSprings).unwrap();
+                        } else {
+                            e.step_with(&mut PairSprings).unwrap();
+                        }
+                    }
+                });
+                let forces = e.forces().unwrap();
+                (state_of(&e), forces)
+            })
+    };
+    let (after, after_forces) = steps(1, false);
+    let (beside, beside_forces) = steps(2, true);
+    assert!(after.1 > 1, "the pile never rebuilt its neighbour list");
+    assert_eq!(after, beside);
+    assert_eq!(after_forces, beside_forces);
+    // And the hook did act: the pile without it ends elsewhere.
+    let plain = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| {
+            let mut e = pile();
+            e.run(600).unwrap();
+            state_of(&e)
+        });
+    assert_ne!(plain.0, after.0);
+}

@@ -560,7 +560,7 @@ impl Simulation {
                 .particles_mut()
                 .set_velocity(i, DVec2::new(0.0, speed))?;
         }
-        self.engine.step_with(&mut self.bonds)?;
+        self.engine.step_with_concurrent_hook(&mut self.bonds)?;
         let dt = self.engine.time_step().unwrap_or(0.0);
         self.travel += speed * dt;
         self.piston_y += speed * dt;
