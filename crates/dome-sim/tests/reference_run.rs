@@ -1,27 +1,41 @@
 //! The long SHV reference run is kept in `docs/reference/shv_0.6_s1e3/` as
 //! its last checkpoint and the time series written beside it, so that it
-//! outlives a working session and the next one resumes it. This checks that
-//! this build still reads the checkpoint and that the two files belong
+//! outlives a working session and the next one resumes it (and its second
+//! seed, to 5 days, in `docs/reference/shv_0.6_s1e3_seed8/`). This checks
+//! that this build still reads the checkpoints and that the files belong
 //! together; a change of the checkpoint format fails here, which is the
-//! moment to carry the run over.
+//! moment to carry the runs over.
 #![allow(clippy::unwrap_used)]
 
 use std::path::PathBuf;
 
 use dome_sim::{Record, Simulation};
 
-fn reference_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/reference/shv_0.6_s1e3")
+fn reference_dir(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../docs/reference")
+        .join(name)
 }
 
 #[test]
 fn the_kept_reference_resumes_and_matches_its_time_series() {
-    let dir = reference_dir();
+    resumes_and_matches("shv_0.6_s1e3", 7);
+}
+
+#[test]
+fn the_kept_second_seed_resumes_and_matches_its_time_series() {
+    resumes_and_matches("shv_0.6_s1e3_seed8", 8);
+}
+
+/// The run kept in `docs/reference/<name>/`, of particle seed `seed`.
+fn resumes_and_matches(name: &str, seed: u64) {
+    let dir = reference_dir(name);
     let mut sim = Simulation::load_checkpoint(&dir.join("checkpoint.bin")).unwrap();
     let scene = sim.scene();
     assert_eq!(scene.name, "shv_0.6");
     assert_eq!(scene.run.mass_scaling, 1000.0);
     assert_eq!(scene.particles.radius, 1.5);
+    assert_eq!(scene.particles.seed, seed);
     let series: Vec<Record> = csv::Reader::from_path(dir.join("time_series.csv"))
         .unwrap()
         .deserialize()
