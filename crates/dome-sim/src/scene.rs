@@ -650,7 +650,9 @@ impl Scene {
     /// and `shv_0.6_fast` with 3 m disks fed at the 1.5 m rows' fill and a
     /// mass scaling that follows the inertial number (`shv_0.6_adaptive`:
     /// slower, but its single runs scatter less, and its six-seed mean came
-    /// within 5 % of the paper-resolution reference at 5, 10 and 23 days).
+    /// within 5 % of the seed-7 paper-resolution reference at 5, 10 and 23
+    /// days; against the mean of that and a second reference seed it is
+    /// 5.7 % low in H at 5 days).
     pub const BUILTIN: &'static [&'static str] = &[
         "quick",
         "fig6_endogenous",
