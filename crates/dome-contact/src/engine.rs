@@ -1105,11 +1105,9 @@ impl Engine {
         self.critical_time_step_with(&())
     }
 
-    /// [`Engine::critical_time_step`] with the springs and dashpots of a
-    /// force hook added ([`ForceHook::add_stiffness`]); a hook's dashpots
-    /// are left out when it integrates them implicitly
-    /// ([`ForceHook::damping`], [`DampingBlock`]).
-    pub fn critical_time_step_with<H: ForceHook>(&mut self, hook: &H) -> f64 {
+    /// Each disk's stiffness and damping, and the cheap lower bound of its
+    /// limit, for the estimates below.
+    fn disk_limits<H: ForceHook>(&mut self, hook: &H) -> DiskLimits {
         self.ensure_neighbours();
         let n = self.particles.len();
         let bodies = &self.particles.body;
@@ -1201,39 +1199,42 @@ impl Engine {
         }
         let implicit = H::ADDS_FORCES && hook.damping().is_some();
         let alpha = self.config.local_damping;
-        // A touching disk's limit at frequency² `w2`; it falls as `w2` grows.
-        let limit_at = |i: usize, w2: f64| {
-            // Implicit dashpots leave the springs' limit (`DampingBlock`).
-            let z = if implicit {
-                zeta[i]
-            } else {
-                zeta[i].max(hook_rate[i] / (2.0 * w2.sqrt()))
-            };
-            damped_step_limit(w2, z, alpha)
+        let mut limits = DiskLimits {
+            own,
+            coupling,
+            zeta,
+            touched,
+            hook_omega2,
+            hook_rate,
+            implicit,
+            alpha,
+            floor: Vec::new(),
         };
-        // The hook's part is its own row sum, which bounds its block's
-        // eigenvalue and couplings together.
-        let w2_of = |i: usize, block: f64| block + coupling[i] + hook_omega2[i];
         // The block's trace bounds its largest eigenvalue (it is positive
         // semi-definite), so the limit at the trace is a lower bound of the
-        // disk's, cheap (no cubic to solve). The smallest of those bounds
-        // first: its disk is likely the stiffest.
-        let floor: Vec<f64> = (0..n)
+        // disk's, cheap (no cubic to solve).
+        limits.floor = (0..n)
             .map(|i| {
-                if touched[i] {
-                    limit_at(i, w2_of(i, own[i].trace()))
+                if limits.touched[i] {
+                    limits.limit_at(i, limits.w2_of(i, limits.own[i].trace()))
                 } else {
-                    self.lone_critical_step(i, hook_omega2[i], hook_rate[i], implicit)
+                    self.lone_critical_step(i, limits.hook_omega2[i], limits.hook_rate[i], implicit)
                 }
             })
             .collect();
-        let exact = |i: usize| {
-            if touched[i] {
-                limit_at(i, w2_of(i, own[i].largest_eigenvalue()))
-            } else {
-                floor[i]
-            }
-        };
+        limits
+    }
+
+    /// [`Engine::critical_time_step`] with the springs and dashpots of a
+    /// force hook added ([`ForceHook::add_stiffness`]); a hook's dashpots
+    /// are left out when it integrates them implicitly
+    /// ([`ForceHook::damping`], [`DampingBlock`]).
+    pub fn critical_time_step_with<H: ForceHook>(&mut self, hook: &H) -> f64 {
+        let limits = self.disk_limits(hook);
+        let (floor, n) = (&limits.floor, limits.floor.len());
+        let exact = |i: usize| limits.exact(i);
+        // The smallest of the lower bounds first: its disk is likely the
+        // stiffest.
         let first = (0..n).min_by(|&a, &b| floor[a].total_cmp(&floor[b]));
         // `f64::min` drops a NaN, as the fold over every disk did.
         let mut critical = first.map_or(f64::INFINITY, |i| f64::INFINITY.min(exact(i)));
@@ -1253,6 +1254,15 @@ impl Engine {
             }
         }
         critical
+    }
+
+    /// Each disk's own stable step (s), in particle order: the limit that
+    /// [`Engine::critical_time_step_with`] takes the smallest of. It tells
+    /// which disks set the step and by how much the others could take more:
+    /// a disk `f` times heavier would take `√f` times its limit.
+    pub fn critical_time_steps_with<H: ForceHook>(&mut self, hook: &H) -> Vec<f64> {
+        let limits = self.disk_limits(hook);
+        (0..limits.floor.len()).map(|i| limits.exact(i)).collect()
     }
 
     /// Critical step of particle `i` as if it touched one twin of itself
@@ -2720,6 +2730,48 @@ pub fn damped_step_limit(omega2: f64, zeta: f64, alpha: f64) -> f64 {
 
 /// The symmetric 3 × 3 block of one disk's own degrees of freedom in the
 /// mass-normalised stiffness (x, y, rotation), summed from rank-one springs.
+/// The parts of each disk's stable step, gathered once per estimate.
+struct DiskLimits {
+    own: Vec<StiffnessBlock>,
+    coupling: Vec<f64>,
+    zeta: Vec<f64>,
+    touched: Vec<bool>,
+    hook_omega2: Vec<f64>,
+    hook_rate: Vec<f64>,
+    implicit: bool,
+    alpha: f64,
+    /// The limit at each block's trace: a lower bound of the disk's (s).
+    floor: Vec<f64>,
+}
+
+impl DiskLimits {
+    /// A touching disk's limit at frequency² `w2`; it falls as `w2` grows.
+    fn limit_at(&self, i: usize, w2: f64) -> f64 {
+        // Implicit dashpots leave the springs' limit (`DampingBlock`).
+        let z = if self.implicit {
+            self.zeta[i]
+        } else {
+            self.zeta[i].max(self.hook_rate[i] / (2.0 * w2.sqrt()))
+        };
+        damped_step_limit(w2, z, self.alpha)
+    }
+
+    /// The hook's part is its own row sum, which bounds its block's
+    /// eigenvalue and couplings together.
+    fn w2_of(&self, i: usize, block: f64) -> f64 {
+        block + self.coupling[i] + self.hook_omega2[i]
+    }
+
+    /// Disk `i`'s limit at its block's largest eigenvalue (s).
+    fn exact(&self, i: usize) -> f64 {
+        if self.touched[i] {
+            self.limit_at(i, self.w2_of(i, self.own[i].largest_eigenvalue()))
+        } else {
+            self.floor[i]
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, Default)]
 struct StiffnessBlock {
     /// `xx, xy, xθ, yy, yθ, θθ` (1/s²).

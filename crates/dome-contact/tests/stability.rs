@@ -4,6 +4,8 @@
 //! the blow-up error; a fixed step above the limit is refused up front.
 //! PFC local damping `α` lowers the limit by `√(1+α)`, and the estimate
 //! counts it; on random clusters the estimate never exceeds the true limit.
+//! Each disk's own limit is the chain's, or a lone disk's, and the
+//! smallest of them is the estimate.
 
 #![allow(clippy::unwrap_used)]
 
@@ -77,6 +79,29 @@ fn estimate_is_exact_for_the_chain() {
         (estimate / exact_critical_step() - 1.0).abs() < 1e-12,
         "{estimate}"
     );
+}
+
+#[test]
+fn each_disks_limit_is_the_chain_limit_and_their_smallest_is_the_estimate() {
+    let mut e = chain(TimeStep::Fraction(0.5));
+    // A lone disk, heavier and far off: it touches nothing, so its limit is
+    // that of a contact with a twin of itself, above the chain's.
+    e.add_particle(ParticleSpec::new(DVec2::new(0.0, 40.0), 2.0 * R, 2500.0))
+        .unwrap();
+    let limits = e.critical_time_steps_with(&());
+    assert_eq!(limits.len(), 3);
+    for &chained in &limits[..2] {
+        assert!(
+            (chained / exact_critical_step() - 1.0).abs() < 1e-12,
+            "{chained}"
+        );
+    }
+    // A twin contact: 2 kn / m at 4 × the mass, so 2/√(2k/4m) = √6 × the
+    // chain's 2/√(3k/m).
+    let lone = limits[2] / exact_critical_step();
+    assert!((lone - 6f64.sqrt()).abs() < 1e-12, "{lone}");
+    let smallest = limits.iter().copied().fold(f64::INFINITY, f64::min);
+    assert_eq!(smallest, e.critical_time_step());
 }
 
 #[test]

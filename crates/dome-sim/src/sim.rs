@@ -733,6 +733,26 @@ impl Simulation {
             .collect()
     }
 
+    /// Each disk's own stable step (s), in the engine's particle order, with
+    /// the bonds' springs and dashpots counted: the smallest is the
+    /// critical step. It shows which disks set the step
+    /// ([`Engine::critical_time_steps_with`]).
+    ///
+    /// ```
+    /// use dome_sim::{Scene, Simulation};
+    /// let mut sim = Simulation::new(Scene::builtin("quick")?)?;
+    /// sim.run_until(1.0, |_, _| true)?;
+    /// let limits = sim.critical_time_steps();
+    /// let smallest = limits.iter().copied().fold(f64::INFINITY, f64::min);
+    /// // The scene's step is its fraction of the smallest limit, or less.
+    /// let step = sim.engine().time_step().expect("resolved by the first step");
+    /// assert!(step < smallest);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn critical_time_steps(&mut self) -> Vec<f64> {
+        self.engine.critical_time_steps_with(&self.bonds)
+    }
+
     /// The mass scaling in use (inertial over true mass, ≥ 1):
     /// `run.mass_scaling`, or the value `run.adaptive_mass_scaling` has
     /// set it to. An adapted scaling is read back from the engine's gravity,
