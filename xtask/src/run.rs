@@ -224,11 +224,12 @@ fn print_time_shares(
         + stats.hook_seconds
         + stats.broad_phase_seconds;
     say!(
-        "time: pairs (and bonds, beside them on 2 or more threads) {:.1} %, per-particle pass {:.1} %, bonds and conduit {:.1} %, neighbour lists {:.1} %, the rest (phase rule, metrics, outputs) {:.1} %",
+        "time: pairs (and bonds, beside them on 2 or more threads) {:.1} %, per-particle pass {:.1} %, bonds and conduit {:.1} %, neighbour lists {:.1} % ({} builds), the rest (phase rule, metrics, outputs) {:.1} %",
         share(stats.pair_seconds),
         share(stats.integrate_seconds),
         share(stats.hook_seconds),
         share(stats.broad_phase_seconds),
+        stats.neighbour_builds,
         share(wall - engine)
     );
     let records = &sim.records()[first_record.saturating_sub(1)..];

@@ -28,8 +28,12 @@ use std::time::{Duration, Instant};
 const KEEPER_IDLE_LIMIT: Duration = Duration::from_millis(50);
 
 /// Run `work` on a worker of the current rayon pool: here if this thread
-/// is one already, or if the pool has one thread (nothing to hand over);
-/// else on a worker of the global pool, this thread waiting for it once.
+/// is one already, else on a worker of the global pool, this thread
+/// waiting for it once. Also on a pool of one thread: a parallel iterator
+/// called from outside the pool hands its work to the worker and sleeps
+/// until it is done, and a neighbour-list build has several, so a
+/// one-thread SHV run beside others on a shared machine spent three
+/// quarters of its wall time waiting in them (8 context switches a build).
 /// While it runs, the pool's other workers spin for its passes instead of
 /// sleeping between them (each for at most 50 ms without work).
 ///
@@ -39,12 +43,10 @@ const KEEPER_IDLE_LIMIT: Duration = Duration::from_millis(50);
 ///
 /// ```
 /// let on_a_worker = dome_contact::on_pool_worker(|| rayon::current_thread_index().is_some());
-/// assert!(on_a_worker || rayon::current_num_threads() == 1);
+/// assert!(on_a_worker);
 /// ```
 pub fn on_pool_worker<R: Send>(work: impl FnOnce() -> R + Send) -> R {
-    if rayon::current_num_threads() == 1 {
-        work()
-    } else if rayon::current_thread_index().is_some() {
+    if rayon::current_thread_index().is_some() {
         with_keepers(work)
     } else {
         rayon::scope(|_| with_keepers(work))
