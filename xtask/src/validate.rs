@@ -43,12 +43,13 @@ fn experiments() -> impl Iterator<Item = &'static str> {
 }
 
 /// The paper's experiment a scene reproduces: a coarse-disk variant
-/// (`shv_0.6_coarse`, `shv_0.6_fast` at its fastest safe setting, or
-/// `shv_0.6_adaptive`) is held against the same references as its scene.
+/// (`shv_0.6_coarse`, `shv_0.6_fast` at its fastest safe setting,
+/// `shv_0.6_adaptive` or `shv_0.6_soft`) is held against the same references as its scene.
 fn experiment_of(name: &str) -> &str {
     name.strip_suffix("_coarse")
         .or_else(|| name.strip_suffix("_fast"))
         .or_else(|| name.strip_suffix("_adaptive"))
+        .or_else(|| name.strip_suffix("_soft"))
         .unwrap_or(name)
 }
 
@@ -476,7 +477,12 @@ mod tests {
     /// scene's references.
     #[test]
     fn a_variant_is_held_against_its_paper_scene() {
-        for name in ["shv_0.6_coarse", "shv_0.6_fast", "shv_0.6_adaptive"] {
+        for name in [
+            "shv_0.6_coarse",
+            "shv_0.6_fast",
+            "shv_0.6_adaptive",
+            "shv_0.6_soft",
+        ] {
             assert_eq!(super::experiment_of(name), "shv_0.6", "{name}");
         }
         assert_eq!(super::experiment_of("shv_0.9_coarse"), "shv_0.9");

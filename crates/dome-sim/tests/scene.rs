@@ -218,6 +218,31 @@ fn the_adaptive_shv_scene_is_the_fast_one_at_3_m_with_the_fill_and_adaptive_scal
     assert_eq!(sim.mass_scaling(), 1e3);
 }
 
+/// The soft SHV scene is the adaptive one with its three stiffnesses
+/// halved (session 26, docs/speed-accuracy.md) and nothing else, and its
+/// first step is √2 times the adaptive scene's.
+#[test]
+fn the_soft_shv_scene_is_the_adaptive_one_with_every_stiffness_halved() {
+    let soft = Scene::builtin("shv_0.6_soft").unwrap();
+    let mut adaptive = Scene::builtin("shv_0.6_adaptive").unwrap();
+    let stiff = adaptive.clone();
+    adaptive.name = soft.name.clone();
+    for (path, value) in [
+        ("materials.core.youngs_modulus", "0.15e9"),
+        ("materials.talus.youngs_modulus", "0.5e9"),
+        ("bonds.stiffness", "2.0e7"),
+    ] {
+        adaptive.set(path, value).unwrap();
+    }
+    assert_eq!(adaptive, soft);
+    let mut soft = dome_sim::Simulation::new(soft).unwrap();
+    let mut stiff = dome_sim::Simulation::new(stiff).unwrap();
+    soft.step().unwrap();
+    stiff.step().unwrap();
+    let ratio = soft.engine().time_step().unwrap() / stiff.engine().time_step().unwrap();
+    assert!((ratio / 2f64.sqrt() - 1.0).abs() < 1e-9, "{ratio}");
+}
+
 #[test]
 fn one_setting_changes_by_its_path_and_bad_ones_leave_the_scene_as_it_was() {
     let original = Scene::builtin("shv_0.6").unwrap();
