@@ -654,8 +654,8 @@ impl Scene {
     /// within 5 % of the seed-7 paper-resolution reference at 5, 10 and 23
     /// days; against the mean of that and a second reference seed it is
     /// 5.7 % low in H at 5 days), and `shv_0.6_adaptive` with every
-    /// stiffness halved (`shv_0.6_soft`: 1.42 × fewer steps, about as near
-    /// the reference over four seeds).
+    /// stiffness halved (`shv_0.6_soft`: 1.42 × fewer steps; its six-seed
+    /// mean within 4.6 % of the seed-7 reference at 5, 10 and 23 days).
     pub const BUILTIN: &'static [&'static str] = &[
         "quick",
         "fig6_endogenous",
