@@ -44,7 +44,8 @@ fn experiments() -> impl Iterator<Item = &'static str> {
 
 /// The paper's experiment a scene reproduces: a coarse-disk variant
 /// (`shv_0.6_coarse`, `shv_0.6_fast` at its fastest safe setting,
-/// `shv_0.6_adaptive` or `shv_0.6_soft`) is held against the same references as its scene.
+/// `shv_0.6_adaptive` or `shv_0.6_soft`) is held against the same
+/// references as its scene.
 fn experiment_of(name: &str) -> &str {
     name.strip_suffix("_coarse")
         .or_else(|| name.strip_suffix("_fast"))

@@ -1259,7 +1259,7 @@ impl Engine {
     /// Each disk's own stable step (s), in particle order: the limit that
     /// [`Engine::critical_time_step_with`] takes the smallest of. It tells
     /// which disks set the step and by how much the others could take more:
-    /// a disk `f` times heavier would take `√f` times its limit.
+    /// a disk `f` times heavier would take about `√f` times its limit.
     pub fn critical_time_steps_with<H: ForceHook>(&mut self, hook: &H) -> Vec<f64> {
         let limits = self.disk_limits(hook);
         (0..limits.floor.len()).map(|i| limits.exact(i)).collect()
@@ -2728,8 +2728,6 @@ pub fn damped_step_limit(omega2: f64, zeta: f64, alpha: f64) -> f64 {
     step_limit(gain * omega2, gain.sqrt() * zeta)
 }
 
-/// The symmetric 3 × 3 block of one disk's own degrees of freedom in the
-/// mass-normalised stiffness (x, y, rotation), summed from rank-one springs.
 /// The parts of each disk's stable step, gathered once per estimate.
 struct DiskLimits {
     own: Vec<StiffnessBlock>,
@@ -2772,6 +2770,8 @@ impl DiskLimits {
     }
 }
 
+/// The symmetric 3 × 3 block of one disk's own degrees of freedom in the
+/// mass-normalised stiffness (x, y, rotation), summed from rank-one springs.
 #[derive(Debug, Clone, Copy, Default)]
 struct StiffnessBlock {
     /// `xx, xy, xθ, yy, yθ, θθ` (1/s²).

@@ -744,9 +744,9 @@ impl Simulation {
     /// sim.run_until(1.0, |_, _| true)?;
     /// let limits = sim.critical_time_steps();
     /// let smallest = limits.iter().copied().fold(f64::INFINITY, f64::min);
-    /// // The scene's step is its fraction of the smallest limit, or less.
+    /// // The run's step stays within every disk's limit (checked in the run).
     /// let step = sim.engine().time_step().expect("resolved by the first step");
-    /// assert!(step < smallest);
+    /// assert!(step <= smallest);
     /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn critical_time_steps(&mut self) -> Vec<f64> {
