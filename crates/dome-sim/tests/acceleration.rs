@@ -175,6 +175,37 @@ fn a_step_the_growing_dome_makes_unstable_stops_with_the_typed_error() {
     }
 }
 
+/// Softer contacts take longer steps until the dome's weight presses its
+/// disks into one another: every stiffness at 1/3,000 of the quick
+/// scene's (core and talus contacts, bonds) overlaps past the engine's
+/// bound of half a radius, and the run stops with the overlap named, as
+/// SHV's conduit did at a quarter of its stiffness (docs/speed-accuracy.md,
+/// "Softer contacts at 3 m"). A tenth of it runs.
+#[test]
+fn contacts_softened_past_their_limit_stop_on_the_overlap_bound() {
+    let soften = |factor: f64| {
+        let mut scene = quick(1.0);
+        scene.materials.core.youngs_modulus *= factor;
+        scene.materials.talus.youngs_modulus *= factor;
+        scene.bonds.stiffness *= factor;
+        scene
+    };
+    match run(soften(1.0 / 3000.0), 1800.0) {
+        Err(SimError::Step(dome_sim::contact::StepError::BlowUp(blow_up))) => {
+            assert_eq!(
+                blow_up.quantity,
+                dome_sim::contact::BlowUpQuantity::Overlap,
+                "{blow_up}"
+            );
+            assert!(blow_up.value > 0.5, "{blow_up}");
+        }
+        Err(other) => panic!("stopped by {other}"),
+        Ok(sim) => panic!("ran to the end: {:?}", sim.records().last()),
+    }
+    let sim = run(soften(0.1), 300.0).unwrap();
+    assert!(sim.records().last().unwrap().height > 0.0);
+}
+
 /// The quick dome between two talus aprons, 60 m wide and 12 m high, from
 /// 85 m out, with `sleep` settings.
 fn quick_between_aprons(sleep: Option<dome_sim::Sleep>) -> Scene {
