@@ -81,6 +81,14 @@ enum Device {
     /// at 2.5 × 10⁻⁴, 5 × 10⁻⁴ and 10⁻³ (`run.adaptive_mass_scaling`),
     /// from the reference's scaling up.
     AdaptiveMassScaling,
+    /// Every disk's moment of inertia 2, 4 and 8 times a solid disk's
+    /// (`run.rotational_inertia_scaling`): the contacts' shear with the
+    /// spins sets the step, which grows by up to 1.22, 1.41 and 1.49 ×.
+    RotationalInertia,
+    /// The conduit's walls at 20° and frictionless
+    /// (`materials.conduit_wall_friction_angle`): what the piston pushes
+    /// against, not the flux.
+    ConduitWalls,
     /// The scene's own settings.
     SceneDefaults,
 }
@@ -99,11 +107,13 @@ impl Device {
             Device::ImplicitDashpots => "implicit dashpots",
             Device::LocalDamping => "local damping",
             Device::AdaptiveMassScaling => "adaptive mass scaling",
+            Device::RotationalInertia => "rotational inertia",
+            Device::ConduitWalls => "conduit walls",
             Device::SceneDefaults => "scene defaults",
         }
     }
 
-    const ALL: [Device; 11] = [
+    const ALL: [Device; 13] = [
         Device::MassScaling,
         Device::TimeCompression,
         Device::TimeStep,
@@ -114,6 +124,8 @@ impl Device {
         Device::ImplicitDashpots,
         Device::LocalDamping,
         Device::AdaptiveMassScaling,
+        Device::RotationalInertia,
+        Device::ConduitWalls,
         Device::SceneDefaults,
     ];
 }
@@ -281,6 +293,18 @@ fn ladder(base: &Scene, reference: &Scene, devices: &[Device]) -> Vec<Rung> {
                     ..AdaptiveMassScaling::default()
                 })
             },
+        );
+    }
+    for f in [2.0, 4.0, 8.0] {
+        add(Device::RotationalInertia, format!("I × {f}"), &|s| {
+            s.run.rotational_inertia_scaling = f
+        });
+    }
+    for phi in [20.0, 0.0] {
+        add(
+            Device::ConduitWalls,
+            format!("conduit walls {phi}°"),
+            &|s| s.materials.conduit_wall_friction_angle = Some(phi),
         );
     }
     add(

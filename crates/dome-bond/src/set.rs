@@ -481,10 +481,12 @@ impl BondSet {
         })
     }
 
-    /// The critical step (s) of two disks joined by one bond of this law,
-    /// under PFC local damping `local_damping` (α, in [0, 1)), and whether
-    /// the dashpot rather than the springs sets it. An α outside [0, 1) or
-    /// NaN is a typed error naming `local_damping`.
+    /// The critical step (s) of two solid disks joined by one bond of this
+    /// law, under PFC local damping `local_damping` (α, in [0, 1)), and
+    /// whether the dashpot rather than the springs sets it (a [`Body`]
+    /// carries no moment of inertia; the engine's estimate, through
+    /// [`ForceHook::add_stiffness`], reads the scaled ones). An α outside
+    /// [0, 1) or NaN is a typed error naming `local_damping`.
     pub fn pair_critical_step(
         &self,
         p: &Body,
@@ -497,7 +499,7 @@ impl BondSet {
 
     /// [`Self::pair_critical_step`] for an α already checked.
     fn pair_limit(&self, p: &Body, q: &Body, local_damping: f64) -> (f64, bool) {
-        let (k, c, _) = self.pair_stiffness(p, q);
+        let (k, c, _) = self.pair_stiffness(p, q, SOLID_DISK_SPIN);
         let mobility = p.inv_mass + q.inv_mass;
         let omega2 = k * mobility;
         if self.has_implicit_dashpots() {
@@ -514,28 +516,35 @@ impl BondSet {
         (limit, dashpot_limited)
     }
 
-    /// The stiffest spring of a bond (N/m: normal; the shear times 3, a
-    /// disk's bond point being three times as mobile as its centre; bending
-    /// over the radius squared), its dashpot (N s/m) and its section.
+    /// The stiffest spring of a bond (N/m: normal; the shear times `1 +
+    /// spin`, a disk's bond point being that much more mobile than its
+    /// centre; bending times `spin` over the radius squared), its dashpot
+    /// (N s/m) and its section. `spin` is `m R² / I`, the larger of the two
+    /// disks': 2 for solid disks ([`SOLID_DISK_SPIN`]), less with
+    /// [`dome_contact::ParticleSpec::rotational_inertia`].
     ///
     /// In the paper's mode a yielded bond adds `k̄s A Δt v_s` each step: an
     /// explicit dashpot `c = k̄s A Δt`, stable for `Δt² < m/(3 k̄s A)` on two
     /// equal disks, half the elastic spring's `Δt²` bound. It is counted as
     /// a shear spring twice as stiff, which gives that bound exactly.
-    fn pair_stiffness(&self, p: &Body, q: &Body) -> (f64, f64, BondSection) {
+    fn pair_stiffness(&self, p: &Body, q: &Body, spin: f64) -> (f64, f64, BondSection) {
         let law = &self.law;
         let s = BondSection::new(law.radius_multiplier, p.radius, q.radius, self.thickness);
         let r = p.radius.min(q.radius);
         let shear_factor = match law.rheology {
-            Rheology::Paper => 6.0,
-            _ => 3.0,
-        };
+            Rheology::Paper => 2.0,
+            _ => 1.0,
+        } * (1.0 + spin);
         let k = (law.normal_stiffness * s.area)
             .max(shear_factor * law.shear_stiffness * s.area)
-            .max(2.0 * law.normal_stiffness * s.inertia / (r * r));
+            .max(spin * law.normal_stiffness * s.inertia / (r * r));
         (k, law.dashpot(s.area), s)
     }
 }
+
+/// `m R² / I` of a solid disk: its bond point, pushed across the bond,
+/// moves `1 + 2 = 3` times as far as its centre alone would.
+const SOLID_DISK_SPIN: f64 = 2.0;
 
 impl ForceHook for BondSet {
     fn add_forces(&mut self, view: &EngineView<'_>, force: &mut [DVec2], torque: &mut [f64]) {
@@ -632,13 +641,19 @@ impl ForceHook for BondSet {
 
     fn add_stiffness(&self, view: &EngineView<'_>, omega2: &mut [f64], damping_rate: &mut [f64]) {
         let (bodies, mass) = (view.bodies, view.mass);
+        // `m R² / I` of disk `i`: 2 for a solid disk.
+        let spin = |i: usize, b: &Body| {
+            view.inv_inertia
+                .get(i)
+                .map_or(SOLID_DISK_SPIN, |ii| mass[i] * b.radius * b.radius * ii)
+        };
         // Gershgorin, as the engine does for contacts.
         for b in &self.bonds {
             let (i, j) = (b.i as usize, b.j as usize);
             let (Some(p), Some(q)) = (bodies.get(i), bodies.get(j)) else {
                 continue;
             };
-            let (k, _, _) = self.pair_stiffness(p, q);
+            let (k, _, _) = self.pair_stiffness(p, q, spin(i, p).max(spin(j, q)));
             let cross = 1.0 / (mass[i] * mass[j]).sqrt();
             omega2[i] += k * (1.0 / mass[i] + cross);
             omega2[j] += k * (1.0 / mass[j] + cross);
@@ -663,7 +678,7 @@ impl ForceHook for BondSet {
             if gap > reach * p.radius.min(q.radius) {
                 continue;
             }
-            let (_, c, _) = self.pair_stiffness(p, q);
+            let (_, c, _) = self.pair_stiffness(p, q, SOLID_DISK_SPIN);
             let cross = 1.0 / (mass[i] * mass[j]).sqrt();
             damping_rate[i] += 3.0 * c * (1.0 / mass[i] + cross);
             damping_rate[j] += 3.0 * c * (1.0 / mass[j] + cross);

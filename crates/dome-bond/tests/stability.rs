@@ -424,3 +424,55 @@ fn one_implicit_dashpot_is_backward_euler() {
         );
     }
 }
+
+/// Two free disks joined by an unbreakable brittle bond, their moments of
+/// inertia `rotational` times a solid disk's, one set spinning at
+/// 1 mrad/s: the bond's shear with the spins is the fastest mode.
+fn spinning_pair(time_step: TimeStep, rotational: f64) -> (Engine, BondSet) {
+    let mut engine = free_engine(time_step);
+    for x in [0.0, 2.0 * R] {
+        engine
+            .add_particle(
+                ParticleSpec::new(DVec2::new(x, 0.0), R, DENSITY)
+                    .with_rotational_inertia(rotational),
+            )
+            .unwrap();
+    }
+    engine
+        .particles_mut()
+        .set_angular_velocity(0, 1e-3)
+        .unwrap();
+    // Too strong to break, so that nothing but the step ends a swing.
+    let unbreakable = BondLaw {
+        tensile_strength: 1e20,
+        shear_strength: 1e20,
+        ..law(Rheology::Brittle, 1e9)
+    };
+    let mut bonds = BondSet::new(unbreakable, 1.0, 0, Reforming::NEVER).unwrap();
+    bonds.bond_neighbours(&mut engine, 0.0).unwrap();
+    (engine, bonds)
+}
+
+#[test]
+fn a_bond_between_disks_four_times_harder_to_spin_takes_a_longer_step_and_holds_it() {
+    let (mut solid, solid_bonds) = spinning_pair(TimeStep::Fraction(0.96), 1.0);
+    let (mut scaled, mut scaled_bonds) = spinning_pair(TimeStep::Fraction(0.96), 4.0);
+    let gain =
+        scaled.critical_time_step_with(&scaled_bonds) / solid.critical_time_step_with(&solid_bonds);
+    // The bond point's mobility across the bond, 1 + m R²/I, from 3 to 1.5:
+    // √2 where the shear sets the bound.
+    assert!((gain - 2f64.sqrt()).abs() < 1e-9, "{gain}");
+    // At 0.96 of the longer step the scaled pair holds together, the bond
+    // intact and the spin bounded.
+    for _ in 0..20_000 {
+        scaled.step_with(&mut scaled_bonds).unwrap();
+    }
+    assert_eq!(scaled_bonds.len(), 1);
+    let spin = scaled.particles().bodies()[0].angular_velocity.abs();
+    assert!(spin < 1e-2, "spin {spin} rad/s");
+    // The same step for solid disks blows up.
+    let dt = scaled.time_step().unwrap();
+    let (mut too_long, mut bonds) = spinning_pair(TimeStep::Unchecked(dt), 1.0);
+    let result = slide(&mut too_long, &mut bonds, 3000);
+    assert!(matches!(result, Err(StepError::BlowUp(_))), "{result:?}");
+}

@@ -423,6 +423,9 @@ pub struct EngineView<'a> {
     pub bodies: &'a [Body],
     /// Masses (kg), per particle.
     pub mass: &'a [f64],
+    /// Inverse moments of inertia (1/(kg m²)), per particle: a solid
+    /// disk's `2/(m R²)` unless scaled ([`ParticleSpec::with_rotational_inertia`]).
+    pub inv_inertia: &'a [f64],
     /// Candidate pairs `(i, j)` of the neighbour list, `i < j`, sorted, as `(i << 32) | j`.
     pub pair_keys: &'a [u64],
     /// Changes whenever `pair_keys` or a particle's material may have
@@ -682,6 +685,72 @@ impl Engine {
     pub fn walls(&self) -> &[Wall] {
         &self.walls
     }
+    /// Give segment `segment` of wall `wall` (the one from its vertex
+    /// `segment` to the next) its own material: a polyline whose parts are
+    /// of different rock (a conduit's walls and the floor around its vent).
+    /// Refused, and nothing changed, for a wall or segment that does not
+    /// exist or a material the contact model lacks. Its contacts follow the
+    /// new law from the next step on; the step is resolved again then.
+    ///
+    /// ```
+    /// use dome_contact::{glam::DVec2, ContactLaw, ContactModel, Engine, EngineConfig, Wall};
+    ///
+    /// let mut engine = Engine::new(EngineConfig::default(), ContactModel::new(2, ContactLaw::default()).unwrap()).unwrap();
+    /// let corner = vec![DVec2::new(-5.0, 0.0), DVec2::ZERO, DVec2::new(0.0, -5.0)];
+    /// engine.add_wall(Wall::polyline(corner, 0)).unwrap();
+    /// engine.set_segment_material(0, 1, 1).unwrap();
+    /// assert_eq!(engine.segment_material(0, 0), Some(0));
+    /// assert_eq!(engine.segment_material(0, 1), Some(1));
+    /// assert!(engine.set_segment_material(0, 2, 1).is_err());
+    /// assert!(engine.set_segment_material(0, 0, 2).is_err());
+    /// ```
+    pub fn set_segment_material(
+        &mut self,
+        wall: usize,
+        segment: usize,
+        material: u16,
+    ) -> Result<(), ContactError> {
+        self.model
+            .check_material("wall.material", material as usize)?;
+        if wall >= self.walls.len() {
+            return Err(ContactError::InvalidWall {
+                wall,
+                reason: "no such wall",
+            });
+        }
+        let Some(k) = self.segment_index(wall, segment) else {
+            return Err(ContactError::InvalidWall {
+                wall,
+                reason: "no such segment: a wall of n vertices has n - 1",
+            });
+        };
+        self.segments[k].material = material;
+        self.dt = None;
+        Ok(())
+    }
+
+    /// The material of segment `segment` of wall `wall`
+    /// ([`Engine::set_segment_material`]), or `None` if there is no such
+    /// segment.
+    pub fn segment_material(&self, wall: usize, segment: usize) -> Option<u16> {
+        self.segment_index(wall, segment)
+            .map(|k| self.segments[k].material)
+    }
+
+    /// Where segment `segment` of wall `wall` sits among all the walls'
+    /// segments (they are stored in the order the walls were added).
+    fn segment_index(&self, wall: usize, segment: usize) -> Option<usize> {
+        let w = self.walls.get(wall)?;
+        if segment + 1 >= w.vertices.len() {
+            return None;
+        }
+        let first: usize = self.walls[..wall]
+            .iter()
+            .map(|w| w.vertices.len() - 1)
+            .sum();
+        Some(first + segment)
+    }
+
     /// Simulated time (s).
     pub fn time(&self) -> f64 {
         self.time
@@ -1007,6 +1076,31 @@ impl Engine {
         Ok(())
     }
 
+    /// Multiply every disk's moment of inertia by `factor` (rotational
+    /// inertia scaling; masses unchanged): [`ParticleSpec::with_rotational_inertia`]
+    /// for the disks already in. Spins are kept. The step is resolved again
+    /// at the next step; with a [`TimeStep::Fixed`] step that check may
+    /// refuse it.
+    ///
+    /// ```
+    /// use dome_contact::{glam::DVec2, ContactLaw, ContactModel, Engine, EngineConfig, ParticleSpec};
+    ///
+    /// let mut engine = Engine::new(EngineConfig::default(), ContactModel::uniform(ContactLaw::default()).unwrap()).unwrap();
+    /// engine.add_particle(ParticleSpec::new(DVec2::ZERO, 1.0, 2500.0)).unwrap();
+    /// let solid = engine.particles().inertia(0);
+    /// engine.scale_rotational_inertia(4.0).unwrap();
+    /// assert!((engine.particles().inertia(0) / solid - 4.0).abs() < 1e-12);
+    /// assert!(engine.scale_rotational_inertia(0.0).is_err());
+    /// ```
+    pub fn scale_rotational_inertia(&mut self, factor: f64) -> Result<(), ContactError> {
+        positive("scale_rotational_inertia.factor", factor)?;
+        for inv_inertia in &mut self.particles.inv_inertia {
+            *inv_inertia /= factor;
+        }
+        self.dt = None;
+        Ok(())
+    }
+
     /// Give particle `i` another material (a phase change): its contacts
     /// follow the new material's laws from the next step on. Refused, and
     /// nothing changed, if the new material's laws make the step in use
@@ -1189,6 +1283,7 @@ impl Engine {
             let view = EngineView {
                 bodies,
                 mass,
+                inv_inertia,
                 pair_keys: &self.list.keys,
                 pair_list_version: self.pair_list_version,
                 time: self.time,
@@ -1271,12 +1366,18 @@ impl Engine {
     /// `implicit`), under the engine's local damping.
     fn lone_critical_step(&self, i: usize, omega2: f64, rate: f64, implicit: bool) -> f64 {
         let m = self.particles.mass[i];
-        let mat = self.particles.body[i].material as usize;
+        let body = &self.particles.body[i];
+        let mat = body.material as usize;
+        // A contact point's mobility under a shear push over the centre's:
+        // 3 for a solid disk.
+        let shear_mobility = 1.0 + m * body.radius * body.radius * self.particles.inv_inertia[i];
         let alpha = self.config.local_damping;
         (0..self.model.materials())
             .map(|o| {
                 let law = self.model.law(mat, o);
-                let k = law.normal_stiffness.max(3.0 * law.shear_stiffness);
+                let k = law
+                    .normal_stiffness
+                    .max(shear_mobility * law.shear_stiffness);
                 let w2 = 2.0 * k / m + omega2;
                 let zeta = law.normal_damping_ratio(0.5 * m);
                 let z = if implicit {
@@ -1470,6 +1571,7 @@ impl Engine {
         let view = EngineView {
             bodies: &self.particles.body,
             mass: &self.particles.mass,
+            inv_inertia: &self.particles.inv_inertia,
             pair_keys: &self.list.keys,
             pair_list_version: self.pair_list_version,
             time: self.time,

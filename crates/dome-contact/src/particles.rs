@@ -53,6 +53,20 @@ pub struct ParticleSpec {
     pub material: u16,
     /// Degrees of freedom the integrator may change.
     pub fixity: Fixity,
+    /// Moment of inertia over a solid disk's `m R² / 2`, `f` (rotational
+    /// inertia scaling; dimensionless, default 1). A contact point pushed
+    /// across its contact moves `1 + 2/f` times as far as the centre alone
+    /// would (3 for a solid disk), so a disk whose fastest mode is its
+    /// contacts' shear with its spin, as in a packing with `k_s = k_n`,
+    /// takes a step up to `√(3 / (1 + 2/f))` times longer (1.22 × at 2,
+    /// 1.41 × at 4, `√3` at most). A rolling disk accelerates as
+    /// `g sin θ / (1 + f/2)`.
+    #[serde(default = "solid_disk")]
+    pub rotational_inertia: f64,
+}
+
+fn solid_disk() -> f64 {
+    1.0
 }
 
 impl ParticleSpec {
@@ -66,7 +80,15 @@ impl ParticleSpec {
             density,
             material: 0,
             fixity: Fixity::FREE,
+            rotational_inertia: 1.0,
         }
+    }
+
+    /// Same spec with its moment of inertia `factor` times a solid disk's
+    /// ([`ParticleSpec::rotational_inertia`]).
+    pub fn with_rotational_inertia(mut self, factor: f64) -> Self {
+        self.rotational_inertia = factor;
+        self
     }
 
     /// Same spec with another material.
@@ -95,6 +117,7 @@ impl ParticleSpec {
         finite("particle.angular_velocity", self.angular_velocity)?;
         positive("particle.radius", self.radius)?;
         positive("particle.density", self.density)?;
+        positive("particle.rotational_inertia", self.rotational_inertia)?;
         Ok(())
     }
 }
@@ -321,7 +344,7 @@ impl Particles {
     pub(crate) fn push(&mut self, spec: &ParticleSpec, thickness: f64) -> usize {
         let r = spec.radius;
         let mass = spec.density * std::f64::consts::PI * r * r * thickness;
-        let inertia = 0.5 * mass * r * r;
+        let inertia = spec.rotational_inertia * 0.5 * mass * r * r;
         self.body.push(Body {
             position: spec.position,
             velocity: spec.velocity,

@@ -55,6 +55,14 @@ fn invalid_particles_are_refused_with_the_field_named() {
             "particle.velocity.y",
         ),
         (ParticleSpec { material: 3, ..ok }, "particle.material"),
+        (
+            ok.with_rotational_inertia(-2.0),
+            "particle.rotational_inertia",
+        ),
+        (
+            ok.with_rotational_inertia(f64::NAN),
+            "particle.rotational_inertia",
+        ),
     ];
     for (spec, field) in cases {
         let err = e.add_particle(spec).unwrap_err();

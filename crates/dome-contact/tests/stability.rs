@@ -5,7 +5,11 @@
 //! PFC local damping `α` lowers the limit by `√(1+α)`, and the estimate
 //! counts it; on random clusters the estimate never exceeds the true limit.
 //! Each disk's own limit is the chain's, or a lone disk's, and the
-//! smallest of them is the estimate.
+//! smallest of them is the estimate. A disk on a floor whose shear spring
+//! and spin set its limit, `2/√(k_s (1 + 2/f)/m)`, takes √2 × the step at
+//! four times a solid disk's moment of inertia (f = 4), stably, where a
+//! solid disk blows up; on random clusters with `k_s = k_n` that scaling
+//! lengthens the true limit by 1.2–√3 × and the estimate stays below it.
 
 #![allow(clippy::unwrap_used)]
 
@@ -314,46 +318,11 @@ fn the_estimate_never_exceeds_the_limit_on_random_clusters() {
     // and no dashpots, so that the limit is 2/√((1+α) λ_max): the estimate
     // stays below it, and not far below.
     let (kn, ks) = (1.0e9, 4.0e8);
-    let walls = [
-        (DVec2::new(0.0, 0.0), DVec2::new(12.0, 0.0)),
-        (DVec2::new(0.0, 0.0), DVec2::new(0.0, 30.0)),
-        (DVec2::new(12.0, 0.0), DVec2::new(12.0, 30.0)),
-    ];
-    let mut state = 0x2545_F491_4F6C_DD1Du64;
-    let mut uniform = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let walls = box_walls();
+    let mut uniform = xorshift(0x2545_F491_4F6C_DD1D);
     let mut ratios = Vec::new();
     for _ in 0..6 {
-        let law = ContactLaw {
-            normal_stiffness: kn,
-            shear_stiffness: ks,
-            friction: 0.5,
-            ..ContactLaw::default()
-        };
-        let config = EngineConfig {
-            local_damping: 0.7,
-            time_step: TimeStep::Fraction(0.5),
-            ..EngineConfig::default()
-        };
-        let mut e = Engine::new(config, ContactModel::uniform(law).unwrap()).unwrap();
-        for &(p, q) in &walls {
-            e.add_wall(Wall::segment(p, q, 0)).unwrap();
-        }
-        for k in 0..24 {
-            let r = 0.8 + 0.4 * uniform();
-            let x = 1.5 + 3.0 * (k % 4) as f64 + 0.3 * uniform();
-            let y = 1.2 + 2.2 * (k / 4) as f64;
-            e.add_particle(
-                ParticleSpec::new(DVec2::new(x, y), r, 2500.0)
-                    .with_velocity(DVec2::new(uniform() - 0.5, -1.0)),
-            )
-            .unwrap();
-        }
-        e.run(20_000).unwrap();
+        let mut e = settled_cluster(kn, ks, &walls, &mut uniform);
         let estimate = e.critical_time_step();
         let limit = 2.0 / (1.7 * largest_eigenvalue(&e, kn, ks, &walls)).sqrt();
         assert!(
@@ -369,4 +338,174 @@ fn the_estimate_never_exceeds_the_limit_on_random_clusters() {
     }
     eprintln!("limit over estimate: {ratios:?}");
     assert!(ratios.iter().all(|&r| r < 2.0), "{ratios:?}");
+}
+
+/// A disk resting on a frictional floor, its moment of inertia `rotational`
+/// times a solid disk's, set sliding at 1 mm/s: the floor contact's shear
+/// spring (as stiff as its normal one) and the spin make its fastest mode.
+fn disk_on_floor(time_step: TimeStep, rotational: f64) -> Engine {
+    let law = ContactLaw {
+        normal_stiffness: KN,
+        shear_stiffness: KN,
+        // It never slips: slip would cap the shear mode's growth.
+        friction: 1e6,
+        ..ContactLaw::default()
+    };
+    let config = EngineConfig {
+        gravity: DVec2::new(0.0, -9.81),
+        local_damping: 0.0,
+        time_step,
+        ..EngineConfig::default()
+    };
+    let mut e = Engine::new(config, ContactModel::uniform(law).unwrap()).unwrap();
+    e.add_wall(Wall::segment(
+        DVec2::new(-50.0, 0.0),
+        DVec2::new(50.0, 0.0),
+        0,
+    ))
+    .unwrap();
+    let m = 2500.0 * std::f64::consts::PI * R * R;
+    e.add_particle(
+        ParticleSpec::new(DVec2::new(0.0, R - m * 9.81 / KN), R, 2500.0)
+            .with_velocity(DVec2::new(1e-3, 0.0))
+            .with_rotational_inertia(rotational),
+    )
+    .unwrap();
+    e
+}
+
+/// `2/√(k_s (1 + m R²/I)/m)`: the shear-and-spin mode of [`disk_on_floor`].
+fn shear_spin_limit(rotational: f64) -> f64 {
+    let m = 2500.0 * std::f64::consts::PI * R * R;
+    2.0 / (KN * (1.0 + 2.0 / rotational) / m).sqrt()
+}
+
+/// The largest speed over `steps` steps, or the error that stopped them.
+fn fastest_over(e: &mut Engine, steps: usize) -> Result<f64, StepError> {
+    let mut fastest = 0.0f64;
+    for _ in 0..steps {
+        e.step()?;
+        fastest = fastest.max(e.particles().velocity(0).length());
+    }
+    Ok(fastest)
+}
+
+#[test]
+fn four_times_the_spin_inertia_takes_root_two_times_the_step_stably() {
+    for f in [1.0, 2.0, 4.0] {
+        let estimate = disk_on_floor(TimeStep::Fraction(0.5), f).critical_time_step();
+        assert!(
+            (estimate / shear_spin_limit(f) - 1.0).abs() < 1e-9,
+            "f = {f}: {estimate} against {}",
+            shear_spin_limit(f)
+        );
+    }
+    let ratio = shear_spin_limit(4.0) / shear_spin_limit(1.0);
+    assert!((ratio - 2f64.sqrt()).abs() < 1e-12, "{ratio}");
+    // 0.95 of the scaled disk's limit (1.34 × the solid one's): bounded at
+    // four times the inertia, a blow-up for the solid disk.
+    let dt = 0.95 * shear_spin_limit(4.0);
+    let mut scaled = disk_on_floor(TimeStep::Unchecked(dt), 4.0);
+    let fastest = fastest_over(&mut scaled, 50_000).expect("stable at f = 4");
+    // Bounded: leapfrog near its limit swings up to 1/√(1 − 0.95²) = 3.2 ×
+    // the set-off speed of 1 mm/s, and no further.
+    assert!(fastest < 4e-3, "the scaled disk reached {fastest} m/s");
+    let mut solid = disk_on_floor(TimeStep::Unchecked(dt), 1.0);
+    match fastest_over(&mut solid, 50_000) {
+        Err(StepError::BlowUp(_)) => {}
+        other => panic!("the solid disk at 1.34 x its limit: {other:?}"),
+    }
+    // And a fixed step the solid disk cannot take is refused up front.
+    let mut refused = disk_on_floor(TimeStep::Fixed(dt), 1.0);
+    assert!(matches!(
+        refused.step(),
+        Err(StepError::Invalid(ContactError::UnstableTimeStep { .. }))
+    ));
+}
+
+#[test]
+fn scaled_spin_inertia_lengthens_the_limit_of_random_clusters_and_the_estimate_stays_below() {
+    // The clusters of the test above with k_s = k_n, settled as solid
+    // disks, then each disk's moment of inertia times 4.
+    let kn = 1.0e9;
+    let walls = box_walls();
+    let mut uniform = xorshift(0x9E37_79B9_7F4A_7C15);
+    let mut gains = Vec::new();
+    for _ in 0..4 {
+        let mut e = settled_cluster(kn, kn, &walls, &mut uniform);
+        let limit = |e: &Engine| 2.0 / (1.7 * largest_eigenvalue(e, kn, kn, &walls)).sqrt();
+        let solid = limit(&e);
+        e.scale_rotational_inertia(4.0).unwrap();
+        let scaled = limit(&e);
+        let estimate = e.critical_time_step();
+        assert!(
+            estimate <= scaled * (1.0 + 1e-9),
+            "estimate {estimate} above the limit {scaled}"
+        );
+        assert!(scaled / estimate < 2.0, "{scaled} against {estimate}");
+        gains.push(scaled / solid);
+    }
+    eprintln!("limit at f = 4 over the solid disks': {gains:?}");
+    assert!(
+        gains
+            .iter()
+            .all(|&g| (1.2..=3f64.sqrt() + 1e-9).contains(&g)),
+        "{gains:?}"
+    );
+}
+
+/// A box 12 m wide and 30 m high, open at the top.
+fn box_walls() -> [(DVec2, DVec2); 3] {
+    [
+        (DVec2::new(0.0, 0.0), DVec2::new(12.0, 0.0)),
+        (DVec2::new(0.0, 0.0), DVec2::new(0.0, 30.0)),
+        (DVec2::new(12.0, 0.0), DVec2::new(12.0, 30.0)),
+    ]
+}
+
+/// Uniform draws in [0, 1) from a xorshift generator.
+fn xorshift(mut state: u64) -> impl FnMut() -> f64 {
+    move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// 24 polydisperse disks (radii 0.8–1.2 m) dropped into the box of
+/// `walls` and settled for 20,000 steps under local damping 0.7.
+fn settled_cluster(
+    kn: f64,
+    ks: f64,
+    walls: &[(DVec2, DVec2)],
+    uniform: &mut impl FnMut() -> f64,
+) -> Engine {
+    let law = ContactLaw {
+        normal_stiffness: kn,
+        shear_stiffness: ks,
+        friction: 0.5,
+        ..ContactLaw::default()
+    };
+    let config = EngineConfig {
+        local_damping: 0.7,
+        time_step: TimeStep::Fraction(0.5),
+        ..EngineConfig::default()
+    };
+    let mut e = Engine::new(config, ContactModel::uniform(law).unwrap()).unwrap();
+    for &(p, q) in walls {
+        e.add_wall(Wall::segment(p, q, 0)).unwrap();
+    }
+    for k in 0..24 {
+        let r = 0.8 + 0.4 * uniform();
+        let x = 1.5 + 3.0 * (k % 4) as f64 + 0.3 * uniform();
+        let y = 1.2 + 2.2 * (k / 4) as f64;
+        e.add_particle(
+            ParticleSpec::new(DVec2::new(x, y), r, 2500.0)
+                .with_velocity(DVec2::new(uniform() - 0.5, -1.0)),
+        )
+        .unwrap();
+    }
+    e.run(20_000).unwrap();
+    e
 }

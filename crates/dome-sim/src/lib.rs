@@ -47,4 +47,4 @@ pub use scene::{
     PhaseSettings, QuasiStatic, Region, RegionMaterial, RunSettings, Scene, Sleep, StepControl,
     StrengthChange, StressReading,
 };
-pub use sim::{Record, Simulation, CORE, ROCK, TALUS};
+pub use sim::{Record, Simulation, CONDUIT_WALL, CORE, ROCK, TALUS};

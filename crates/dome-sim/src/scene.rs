@@ -185,6 +185,17 @@ pub struct Materials {
     /// The law of unlike contacts. Default `talus`.
     #[serde(default)]
     pub mixing: Mixing,
+    /// Friction angle (degrees) of the conduit's two walls, against
+    /// whatever touches them; their stiffness stays the floor's. Default:
+    /// the floor's (rock with the talus's friction under either `mixing`).
+    /// The paper's conduit has rigid walls and names no friction for them.
+    /// The magma's ascent is imposed by the piston, so the walls' friction
+    /// changes what the piston must push, not the flux: against frictional
+    /// walls the bonded column jams and slips, and the disks over the piston
+    /// carry several times the overburden (docs/speed-accuracy.md,
+    /// "Rotational inertia scaling and the conduit's walls").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub conduit_wall_friction_angle: Option<f64>,
 }
 
 /// The law of a contact between unlike materials.
@@ -392,6 +403,16 @@ pub struct RunSettings {
     /// viscosity is tied to the step.
     #[serde(default = "one")]
     pub time_compression: f64,
+    /// Every disk's moment of inertia over a solid disk's `m R²/2` (≥ 1;
+    /// rotational inertia scaling, on top of `mass_scaling`). With equal
+    /// normal and shear contact stiffness a disk's fastest mode is its
+    /// contacts' shear with its spin (a contact point moves `1 + 2/f` as
+    /// far as the centre), so the step grows by up to `√(3/(1 + 2/f))`:
+    /// 1.22 × at 2, 1.41 × at 4, `√3` at most. A dome that grows
+    /// quasi-statically barely spins; a rolling disk accelerates as `g sin
+    /// θ / (1 + f/2)` (docs/speed-accuracy.md). Default 1.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub rotational_inertia_scaling: f64,
     /// Neighbour-list skin over the mean radius (> 0). The list is rebuilt
     /// when a disk has moved half the skin, and never misses a contact: the
     /// skin trades rebuilds against candidate pairs, not accuracy. Default
@@ -836,6 +857,15 @@ impl Scene {
                 });
             }
         }
+        if let Some(phi) = self.materials.conduit_wall_friction_angle {
+            if !(phi.is_finite() && (0.0..90.0).contains(&phi)) {
+                return Err(SceneError::InvalidValue {
+                    field: "materials.conduit_wall_friction_angle",
+                    value: phi,
+                    allowed: "degrees in [0, 90)",
+                });
+            }
+        }
         positive("bonds.shear_strength", self.bonds.shear_strength)?;
         positive("bonds.stiffness", self.bonds.stiffness)?;
         if let Rheology::Rate { viscosity } = self.bonds.rheology {
@@ -959,6 +989,14 @@ impl Scene {
                 allowed: "finite and >= 1",
             });
         }
+        let f = r.rotational_inertia_scaling;
+        if !(f.is_finite() && f >= 1.0) {
+            return Err(SceneError::InvalidValue {
+                field: "run.rotational_inertia_scaling",
+                value: f,
+                allowed: "finite and >= 1",
+            });
+        }
         if c > 1.0 && matches!(self.bonds.rheology, Rheology::Paper) {
             return Err(SceneError::InvalidValue {
                 field: "run.time_compression",
@@ -1035,6 +1073,10 @@ impl Scene {
 
 fn one() -> f64 {
     1.0
+}
+
+fn is_one(x: &f64) -> bool {
+    *x == 1.0
 }
 
 fn is_explicit(scheme: &DashpotScheme) -> bool {

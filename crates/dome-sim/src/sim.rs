@@ -25,6 +25,9 @@ pub const CORE: u16 = 0;
 pub const TALUS: u16 = 1;
 /// Floor and conduit walls (rock: the talus law).
 pub const ROCK: u16 = 2;
+/// The conduit's walls when `materials.conduit_wall_friction_angle` gives
+/// them a friction of their own (the floor's law otherwise).
+pub const CONDUIT_WALL: u16 = 3;
 
 /// What is recorded at each output time.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -144,7 +147,8 @@ impl Simulation {
             }
         };
         let (core, talus) = (law(&scene.materials.core), law(&scene.materials.talus));
-        let mut model = ContactModel::new(3, talus)?;
+        let conduit_friction = scene.materials.conduit_wall_friction_angle;
+        let mut model = ContactModel::new(if conduit_friction.is_some() { 4 } else { 3 }, talus)?;
         model.set(CORE as usize, CORE as usize, core)?;
         if scene.materials.mixing == Mixing::Pfc {
             // Each ball's stiffness is twice its like-contact one (Eq. 9).
@@ -159,6 +163,18 @@ impl Simulation {
             model.set(CORE as usize, TALUS as usize, unlike)?;
             model.set(CORE as usize, ROCK as usize, unlike)?;
         }
+        if let Some(phi) = conduit_friction {
+            // The floor's laws, with the walls' own friction.
+            let friction = phi.to_radians().tan();
+            for m in [CORE, TALUS, ROCK] {
+                let floor = *model.law(m as usize, ROCK as usize);
+                model.set(
+                    m as usize,
+                    CONDUIT_WALL as usize,
+                    ContactLaw { friction, ..floor },
+                )?;
+            }
+        }
         let mut engine = Engine::new(config, model)?;
         let g = scene.geometry.clone();
         let depth = g.conduit_depth;
@@ -167,6 +183,13 @@ impl Simulation {
         for wall in g.walls(-depth - 4.0 * scene.particles.radius) {
             let vertices = wall.into_iter().map(|(x, y)| DVec2::new(x, y)).collect();
             engine.add_wall(Wall::polyline(vertices, ROCK))?;
+        }
+        if conduit_friction.is_some() {
+            // Each side's conduit wall: the left polyline's last segment,
+            // the right one's first.
+            let left = engine.walls()[0].vertices.len() - 2;
+            engine.set_segment_material(0, left, CONDUIT_WALL)?;
+            engine.set_segment_material(1, 0, CONDUIT_WALL)?;
         }
         let r = scene.particles.radius;
         let row_height = scene.conduit_rows().spacing;
@@ -355,7 +378,8 @@ impl Simulation {
                     }
                     let radius = self.draw_radius();
                     let spec = ParticleSpec::new(c, radius, density * self.mass_scaling())
-                        .with_material(material);
+                        .with_material(material)
+                        .with_rotational_inertia(self.scene.run.rotational_inertia_scaling);
                     self.engine.add_particle(spec)?;
                 }
             }
@@ -384,7 +408,8 @@ impl Simulation {
             let radius = self.draw_radius();
             let mut spec =
                 ParticleSpec::new(DVec2::new(x0 + k as f64 * spacing, y), radius, density)
-                    .with_material(CORE);
+                    .with_material(CORE)
+                    .with_rotational_inertia(self.scene.run.rotational_inertia_scaling);
             if piston {
                 spec = spec.with_fixity(Fixity {
                     translation: true,

@@ -439,7 +439,12 @@ type Means = (f64, f64);
 
 /// Three seeds of the quick scene to 1,800 s with `change` applied.
 fn seed_means(change: &dyn Fn(&mut Scene)) -> Means {
-    let lasts: Vec<Record> = quick_seeds(change)
+    last_means(&quick_seeds(change))
+}
+
+/// The runs' mean H and R_2D at their last records.
+fn last_means(runs: &[Simulation]) -> Means {
+    let lasts: Vec<Record> = runs
         .iter()
         .map(|sim| {
             let r = *sim.records().last().unwrap();
@@ -492,6 +497,80 @@ fn the_step_fraction_keeps_the_dome_of_its_reference() {
         shipped,
         quarter_step,
     )]);
+}
+
+#[test]
+fn spin_inertia_scaling_takes_fewer_steps_and_keeps_the_dome_of_its_reference() {
+    // Every disk's moment of inertia four times a solid disk's: the
+    // contacts' shear with the spins sets the quick scene's step (k_s =
+    // k_n), and their mobility falls from 3 to 1.5, so the step grows by
+    // up to √2. Three seeds each, bounded as the other devices are.
+    let shipped = quick_seeds(&|_| {});
+    let scaled = quick_seeds(&|s| s.set("run.rotational_inertia_scaling", "4").unwrap());
+    let steps = |runs: &[Simulation]| runs.iter().map(|s| s.engine().steps()).sum::<u64>() as f64;
+    let fewer = steps(&shipped) / steps(&scaled);
+    assert!(
+        (1.3..=2f64.sqrt() + 1e-3).contains(&fewer),
+        "{fewer} times fewer steps"
+    );
+    assert_within_the_noise(&[(
+        "rotational inertia scaling 4",
+        last_means(&scaled),
+        last_means(&shipped),
+    )]);
+    // Below a solid disk's inertia it is refused, by name.
+    for bad in [0.5, 0.0, f64::NAN, f64::INFINITY] {
+        let mut scene = quick(1.0);
+        scene.run.rotational_inertia_scaling = bad;
+        assert_refused(&scene, "run.rotational_inertia_scaling");
+    }
+}
+
+#[test]
+fn smooth_conduit_walls_keep_the_dome_of_its_reference() {
+    // The conduit's walls frictionless (the floor as it was): the piston
+    // still delivers the history, and the dome stays within the noise of
+    // the scene's frictional walls. Three seeds each.
+    let smooth = |s: &mut Scene| s.set("materials.conduit_wall_friction_angle", "0").unwrap();
+    let mut scene = quick(1.0);
+    smooth(&mut scene);
+    let sim = Simulation::new(scene).unwrap();
+    let engine = sim.engine();
+    let left = engine.walls()[0].vertices.len() - 2;
+    assert_eq!(
+        engine.segment_material(0, left),
+        Some(dome_sim::CONDUIT_WALL)
+    );
+    assert_eq!(engine.segment_material(1, 0), Some(dome_sim::CONDUIT_WALL));
+    assert_eq!(engine.segment_material(0, 0), Some(dome_sim::ROCK));
+    assert_eq!(engine.segment_material(1, 1), Some(dome_sim::ROCK));
+    let conduit_wall = engine
+        .model()
+        .law(dome_sim::CORE as usize, dome_sim::CONDUIT_WALL as usize);
+    let floor = engine
+        .model()
+        .law(dome_sim::CORE as usize, dome_sim::ROCK as usize);
+    assert_eq!(conduit_wall.friction, 0.0);
+    assert!(floor.friction > 0.8);
+    assert_eq!(conduit_wall.normal_stiffness, floor.normal_stiffness);
+    assert_within_the_noise(&[(
+        "conduit walls frictionless",
+        seed_means(&smooth),
+        seed_means(&|_| {}),
+    )]);
+    for bad in [-1.0, 90.0, f64::NAN] {
+        let mut scene = quick(1.0);
+        scene.materials.conduit_wall_friction_angle = Some(bad);
+        assert_refused(&scene, "materials.conduit_wall_friction_angle");
+    }
+}
+
+/// `scene` is refused with an invalid value of `field`.
+fn assert_refused(scene: &Scene, field: &str) {
+    match scene.validate() {
+        Err(SceneError::InvalidValue { field: named, .. }) => assert_eq!(named, field),
+        other => panic!("{field}: {other:?}"),
+    }
 }
 
 /// The known gap: these devices move the quick dome by more than its

@@ -244,6 +244,27 @@ fn the_soft_shv_scene_is_the_adaptive_one_with_every_stiffness_halved() {
 }
 
 #[test]
+fn four_times_the_spin_inertia_takes_root_two_times_the_soft_shv_scenes_first_step() {
+    let solid = Scene::builtin("shv_0.6_soft").unwrap();
+    let mut spin = solid.clone();
+    spin.set("run.rotational_inertia_scaling", "4").unwrap();
+    let mut spin = dome_sim::Simulation::new(spin).unwrap();
+    let mut solid = dome_sim::Simulation::new(solid).unwrap();
+    spin.step().unwrap();
+    solid.step().unwrap();
+    let inertia = |sim: &dome_sim::Simulation| {
+        let p = sim.engine().particles();
+        p.inertia(0) / (0.5 * p.mass()[0] * p.radius(0).powi(2))
+    };
+    assert!((inertia(&spin) - 4.0).abs() < 1e-12);
+    assert!((inertia(&solid) - 1.0).abs() < 1e-12);
+    // The conduit full of bonded core: the contacts' and bonds' shear with
+    // the spins sets the first step, which grows by √2.
+    let ratio = spin.engine().time_step().unwrap() / solid.engine().time_step().unwrap();
+    assert!((ratio / 2f64.sqrt() - 1.0).abs() < 1e-9, "{ratio}");
+}
+
+#[test]
 fn one_setting_changes_by_its_path_and_bad_ones_leave_the_scene_as_it_was() {
     let original = Scene::builtin("shv_0.6").unwrap();
     let mut scene = original.clone();
