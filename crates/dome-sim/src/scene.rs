@@ -192,8 +192,10 @@ pub struct Materials {
     /// The magma's ascent is imposed by the piston, so the walls' friction
     /// changes what the piston must push, not the flux: against frictional
     /// walls the bonded column jams and slips, and the disks over the piston
-    /// carry several times the overburden (docs/speed-accuracy.md,
-    /// "Rotational inertia scaling and the conduit's walls").
+    /// carry several times the overburden. It does change the young dome:
+    /// with frictionless walls SHV's 3 m dome stood 5.6 % higher at 10 days
+    /// (four seeds; docs/speed-accuracy.md, "Rotational inertia scaling and
+    /// the conduit's walls").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub conduit_wall_friction_angle: Option<f64>,
 }
