@@ -850,23 +850,10 @@ impl Scene {
             }
             positive(density, m.density)?;
             positive(modulus, m.youngs_modulus)?;
-            let phi = m.friction_angle;
-            if !(phi.is_finite() && (0.0..90.0).contains(&phi)) {
-                return Err(SceneError::InvalidValue {
-                    field: angle,
-                    value: phi,
-                    allowed: "degrees in [0, 90)",
-                });
-            }
+            friction_angle(angle, m.friction_angle)?;
         }
         if let Some(phi) = self.materials.conduit_wall_friction_angle {
-            if !(phi.is_finite() && (0.0..90.0).contains(&phi)) {
-                return Err(SceneError::InvalidValue {
-                    field: "materials.conduit_wall_friction_angle",
-                    value: phi,
-                    allowed: "degrees in [0, 90)",
-                });
-            }
+            friction_angle("materials.conduit_wall_friction_angle", phi)?;
         }
         positive("bonds.shear_strength", self.bonds.shear_strength)?;
         positive("bonds.stiffness", self.bonds.stiffness)?;
@@ -976,29 +963,13 @@ impl Scene {
             });
         }
         let s = r.mass_scaling;
-        if !(s.is_finite() && s >= 1.0) {
-            return Err(SceneError::InvalidValue {
-                field: "run.mass_scaling",
-                value: s,
-                allowed: "finite and >= 1",
-            });
-        }
+        at_least_one("run.mass_scaling", s)?;
         let c = r.time_compression;
-        if !(c.is_finite() && c >= 1.0) {
-            return Err(SceneError::InvalidValue {
-                field: "run.time_compression",
-                value: c,
-                allowed: "finite and >= 1",
-            });
-        }
-        let f = r.rotational_inertia_scaling;
-        if !(f.is_finite() && f >= 1.0) {
-            return Err(SceneError::InvalidValue {
-                field: "run.rotational_inertia_scaling",
-                value: f,
-                allowed: "finite and >= 1",
-            });
-        }
+        at_least_one("run.time_compression", c)?;
+        at_least_one(
+            "run.rotational_inertia_scaling",
+            r.rotational_inertia_scaling,
+        )?;
         if c > 1.0 && matches!(self.bonds.rheology, Rheology::Paper) {
             return Err(SceneError::InvalidValue {
                 field: "run.time_compression",
@@ -1116,6 +1087,32 @@ fn positive(field: &'static str, value: f64) -> Result<(), SceneError> {
             field,
             value,
             allowed: "finite and > 0",
+        })
+    }
+}
+
+/// A scaling factor: finite and at least 1.
+fn at_least_one(field: &'static str, value: f64) -> Result<(), SceneError> {
+    if value.is_finite() && value >= 1.0 {
+        Ok(())
+    } else {
+        Err(SceneError::InvalidValue {
+            field,
+            value,
+            allowed: "finite and >= 1",
+        })
+    }
+}
+
+/// A friction angle (degrees): in [0, 90).
+fn friction_angle(field: &'static str, value: f64) -> Result<(), SceneError> {
+    if value.is_finite() && (0.0..90.0).contains(&value) {
+        Ok(())
+    } else {
+        Err(SceneError::InvalidValue {
+            field,
+            value,
+            allowed: "degrees in [0, 90)",
         })
     }
 }
