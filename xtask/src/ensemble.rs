@@ -1,6 +1,7 @@
 //! `cargo xtask ensemble <scene>`: one scene over several particle draws
 //! (seeds), run side by side on one thread each, and the mean and spread
-//! of H, R_2D, R_3D and τ₀ₐ over time, against an optional reference run.
+//! of H, R_2D, R_3D and τ₀ₐ over time, against optional reference runs
+//! (their mean, when there are several).
 //!
 //! A dome's avalanches are chaotic: one run's H and R_2D carry the noise of
 //! its draw (several per cent with coarse disks), and a seed mean is what
@@ -46,11 +47,23 @@ pub struct Args {
     /// quarter, half and the whole of the duration.
     #[arg(long, value_delimiter = ',')]
     at: Vec<f64>,
-    /// A run's output directory (`scene.toml` and `time_series.csv`, as
+    /// Runs' output directories (`scene.toml` and `time_series.csv`, as
     /// `cargo xtask run` writes them) to compare the seed mean with, e.g.
-    /// `out/shv_0.6` for the paper-resolution run.
+    /// `docs/reference/shv_0.6_s1e3` for the paper-resolution run
+    /// (repeatable or comma-separated). With two or more, the seed mean is
+    /// held against the references' mean at each time over those that
+    /// reached it, and the difference's standard error counts both means'
+    /// (a reference run is one draw too: two seeds of the reference's
+    /// settings differ by up to 11 % in H).
+    #[arg(long, value_delimiter = ',')]
+    reference: Vec<PathBuf>,
+    /// Read a seed's run from its directory in the output directory instead
+    /// of running it, when that directory's `scene.toml` is the seed's scene
+    /// and its `time_series.csv` reaches the duration: an ensemble that was
+    /// stopped goes on from the seeds that finished, and a run made by
+    /// `cargo xtask run` (linked or copied there as `seed_<seed>`) joins it.
     #[arg(long)]
-    reference: Option<PathBuf>,
+    reuse: bool,
     /// Output directory (default `out/ensemble/<scene name and settings>`).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -59,7 +72,8 @@ pub struct Args {
 /// One seed's run.
 struct Member {
     seed: u64,
-    wall_seconds: f64,
+    /// Wall time of the run; `None` for a run read back (`--reuse`).
+    wall_seconds: Option<f64>,
     failure: Option<String>,
     records: Vec<Record>,
 }
@@ -141,6 +155,46 @@ fn row_at(members: &[&Member], time: f64) -> Option<Row> {
     })
 }
 
+/// The records of the finished run of `scene` in `dir`: its `scene.toml`
+/// is `scene` and its series reaches the duration. `None` otherwise (no
+/// run there, another scene or seed, a run that stopped short).
+fn finished_run(scene: &Scene, dir: &Path) -> Result<Option<Vec<Record>>> {
+    let (Some(name), parent) = (
+        dir.file_name().and_then(|n| n.to_str()),
+        dir.parent().unwrap_or(Path::new(".")),
+    ) else {
+        return Ok(None);
+    };
+    let Some(run) = figures::load(parent, name)? else {
+        return Ok(None);
+    };
+    let reached = run
+        .records
+        .last()
+        .is_some_and(|r| scene.run.duration <= r.time * (1.0 + 1e-3));
+    Ok((reached && run.scene.differences(scene)?.is_empty()).then_some(run.records))
+}
+
+/// Seed `seed` of `scene`: read back from `dir` when `reuse` and a
+/// finished run of it is there, otherwise run into `dir`.
+fn member_or_reused(scene: &Scene, seed: u64, dir: &Path, reuse: bool) -> Result<Member> {
+    let mut seeded = scene.clone();
+    seeded.particles.seed = seed;
+    if reuse {
+        if let Some(records) = finished_run(&seeded, dir)
+            .with_context(|| format!("--reuse: reading {}", dir.display()))?
+        {
+            return Ok(Member {
+                seed,
+                wall_seconds: None,
+                failure: None,
+                records,
+            });
+        }
+    }
+    Ok(member(scene, seed, dir))
+}
+
 /// Run one seed to the scene's duration and write its outputs in `dir`.
 fn member(scene: &Scene, seed: u64, dir: &Path) -> Member {
     let started = Instant::now();
@@ -181,7 +235,7 @@ fn member(scene: &Scene, seed: u64, dir: &Path) -> Member {
     }
     Member {
         seed,
-        wall_seconds: started.elapsed().as_secs_f64(),
+        wall_seconds: Some(started.elapsed().as_secs_f64()),
         failure,
         records,
     }
@@ -209,25 +263,24 @@ pub fn run(args: &Args) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out/ensemble").join(&dir_name));
     std::fs::create_dir_all(&out)?;
-    let reference = match &args.reference {
-        Some(dir) => {
+    let references = args
+        .reference
+        .iter()
+        .map(|dir| {
             let name = dir
                 .file_name()
                 .and_then(|n| n.to_str())
                 .context("--reference: a run's directory")?;
             let parent = dir.parent().unwrap_or(Path::new("."));
-            Some((
-                name.to_string(),
-                figures::load(parent, name)?.with_context(|| {
-                    format!(
-                        "--reference {}: no scene.toml and time_series.csv",
-                        dir.display()
-                    )
-                })?,
-            ))
-        }
-        None => None,
-    };
+            let run = figures::load(parent, name)?.with_context(|| {
+                format!(
+                    "--reference {}: no scene.toml and time_series.csv",
+                    dir.display()
+                )
+            })?;
+            Ok((name.to_string(), run))
+        })
+        .collect::<Result<Vec<_>>>()?;
     let jobs = args
         .jobs
         .unwrap_or(seeds.len())
@@ -245,17 +298,23 @@ pub fn run(args: &Args) -> Result<()> {
     );
     let started = Instant::now();
     let members = crate::jobs::on_pools(jobs, threads_each, seeds.len(), |k| {
-        let m = member(&scene, seeds[k], &out.join(format!("seed_{}", seeds[k])));
+        let dir = out.join(format!("seed_{}", seeds[k]));
+        let m = member_or_reused(&scene, seeds[k], &dir, args.reuse)?;
         say!(
-            "  seed {:>4}: {:>8.1} s wall{}",
+            "  seed {:>4}: {}{}",
             m.seed,
-            m.wall_seconds,
+            m.wall_seconds
+                .map_or("finished run read back".to_string(), |w| format!(
+                    "{w:>8.1} s wall"
+                )),
             m.failure
                 .as_deref()
                 .map_or(String::new(), |f| format!(", stopped: {f}"))
         );
-        m
-    })?;
+        Ok(m)
+    })?
+    .into_iter()
+    .collect::<Result<Vec<Member>>>()?;
     let wall = started.elapsed().as_secs_f64();
     let finished: Vec<&Member> = members.iter().filter(|m| m.failure.is_none()).collect();
     anyhow::ensure!(
@@ -288,18 +347,48 @@ pub fn run(args: &Args) -> Result<()> {
         (jobs, threads_each),
         &at,
         &finished,
-        reference.as_ref(),
+        &references,
     );
     say_part!("{summary}");
     std::fs::write(out.join("ensemble.md"), &summary)?;
-    charts(&out, &scene, &finished, &rows, reference.as_ref())?;
+    charts(&out, &scene, &finished, &rows, &references)?;
     say!("wrote {}", out.display());
     Ok(())
 }
 
+/// The references' mean and sample standard deviation of `f` at `time`,
+/// over the references that reached it, and their count; `None` if none did.
+fn reference_stats(
+    references: &[(String, figures::Run)],
+    time: f64,
+    f: fn(&Record) -> f64,
+) -> Option<((f64, f64), usize)> {
+    let values: Vec<f64> = references
+        .iter()
+        .filter_map(|(_, run)| value_at(&run.records, time, f))
+        .collect();
+    (!values.is_empty()).then(|| (mean_sd(&values), values.len()))
+}
+
+/// The seed mean's difference from the reference mean, in per cent of the
+/// reference and in standard errors of the difference (both means', each
+/// `sd / √n`); no standard error when neither side has two runs.
+fn difference(
+    (mean, sd, n): (f64, f64, usize),
+    (reference, ref_sd, ref_n): (f64, f64, usize),
+) -> String {
+    let percent = 100.0 * (mean / reference - 1.0);
+    let variance = |sd: f64, n: usize| if n < 2 { 0.0 } else { sd * sd / n as f64 };
+    let se = (variance(sd, n) + variance(ref_sd, ref_n)).sqrt();
+    if se == 0.0 {
+        return format!("{percent:+.1} %");
+    }
+    format!("{percent:+.1} % ({:+.1})", (mean - reference) / se)
+}
+
 /// The summary table: at each of `at`, the seed mean ± standard deviation
-/// of H and R_2D, and against the reference the mean's difference in per
-/// cent and in standard errors of the mean.
+/// of H and R_2D, and against the references' mean the difference in per
+/// cent and in standard errors.
 fn summary(
     scene: &Scene,
     members: &[Member],
@@ -307,16 +396,19 @@ fn summary(
     (jobs, threads_each): (usize, usize),
     at: &[f64],
     finished: &[&Member],
-    reference: Option<&(String, figures::Run)>,
+    references: &[(String, figures::Run)],
 ) -> String {
     let mut s = String::new();
     let walls: Vec<String> = members
         .iter()
-        .map(|m| format!("{:.0}", m.wall_seconds))
+        .map(|m| {
+            m.wall_seconds
+                .map_or("read back".to_string(), |w| format!("{w:.0}"))
+        })
         .collect();
     let _ = writeln!(
         s,
-        "# Ensemble of {}: {} seeds ({} finished), R = {} m\n\nWall time {wall:.0} s with {jobs} at once (each seed on {threads_each} thread{}: {} s).\n",
+        "# Ensemble of {}: {} seeds ({} finished), R = {} m\n\nWall time {wall:.0} s with {jobs} at once (each seed on {threads_each} thread{}: {}).\n",
         scene.name,
         members.len(),
         finished.len(),
@@ -332,8 +424,28 @@ fn summary(
             m.failure.as_deref().unwrap_or("")
         );
     }
-    match reference {
-        Some((name, _)) => {
+    if references.len() > 1 {
+        let _ = writeln!(
+            s,
+            "The reference is the mean of the runs that reached each time:\n"
+        );
+        for (name, run) in references {
+            let _ = writeln!(
+                s,
+                "- {name}: seed {}, to {:.2} days",
+                run.scene.particles.seed,
+                run.records.last().map_or(0.0, |r| r.time / DAY)
+            );
+        }
+        let _ = writeln!(s);
+    }
+    let reference_name = match references {
+        [] => None,
+        [(name, _)] => Some(name.clone()),
+        _ => Some("reference".to_string()),
+    };
+    match &reference_name {
+        Some(name) => {
             let _ = writeln!(
                 s,
                 "| t (d) | H (m), mean ± sd | {name} H (m) | difference (%, in s.e.) | R_2D (m), mean ± sd | {name} R_2D (m) | difference (%, in s.e.) |\n|---|---|---|---|---|---|---|"
@@ -351,64 +463,65 @@ fn summary(
             let _ = writeln!(s, "| {:.3} | not reached |", t / DAY);
             continue;
         };
-        let se = |sd: f64| sd / (row.seeds as f64).sqrt();
-        match reference {
-            Some((_, run)) => {
-                let (Some(height), Some(radius)) = (
-                    value_at(&run.records, t, |r| r.height),
-                    value_at(&run.records, t, |r| r.radius_2d),
-                ) else {
-                    let _ = writeln!(s, "| {:.3} | the reference did not reach it |", t / DAY);
-                    continue;
-                };
-                let diff = |mean: f64, sd: f64, reference: f64| {
-                    let percent = 100.0 * (mean / reference - 1.0);
-                    // One seed has no standard error.
-                    if row.seeds < 2 {
-                        return format!("{percent:+.1} %");
-                    }
-                    format!("{percent:+.1} % ({:+.1})", (mean - reference) / se(sd))
-                };
-                let _ = writeln!(
-                    s,
-                    "| {:.3} | {:.1} ± {:.1} | {:.1} | {} | {:.1} ± {:.1} | {:.1} | {} |",
-                    t / DAY,
-                    row.height_mean,
-                    row.height_sd,
-                    height,
-                    diff(row.height_mean, row.height_sd, height),
-                    row.radius_2d_mean,
-                    row.radius_2d_sd,
-                    radius,
-                    diff(row.radius_2d_mean, row.radius_2d_sd, radius),
-                );
-            }
-            None => {
-                let _ = writeln!(
-                    s,
-                    "| {:.3} | {:.1} ± {:.1} | {:.1} ± {:.1} | {:.3} ± {:.3} |",
-                    t / DAY,
-                    row.height_mean,
-                    row.height_sd,
-                    row.radius_2d_mean,
-                    row.radius_2d_sd,
-                    row.tau0a_mean / 1e6,
-                    row.tau0a_sd / 1e6
-                );
-            }
+        if reference_name.is_none() {
+            let _ = writeln!(
+                s,
+                "| {:.3} | {:.1} ± {:.1} | {:.1} ± {:.1} | {:.3} ± {:.3} |",
+                t / DAY,
+                row.height_mean,
+                row.height_sd,
+                row.radius_2d_mean,
+                row.radius_2d_sd,
+                row.tau0a_mean / 1e6,
+                row.tau0a_sd / 1e6
+            );
+            continue;
         }
+        let (Some(((height, height_sd), n)), Some(((radius, radius_sd), _))) = (
+            reference_stats(references, t, |r| r.height),
+            reference_stats(references, t, |r| r.radius_2d),
+        ) else {
+            let _ = writeln!(s, "| {:.3} | the reference did not reach it |", t / DAY);
+            continue;
+        };
+        let shown = |mean: f64, sd: f64| {
+            if n < 2 {
+                format!("{mean:.1}")
+            } else {
+                format!("{mean:.1} ± {sd:.1} ({n})")
+            }
+        };
+        let _ = writeln!(
+            s,
+            "| {:.3} | {:.1} ± {:.1} | {} | {} | {:.1} ± {:.1} | {} | {} |",
+            t / DAY,
+            row.height_mean,
+            row.height_sd,
+            shown(height, height_sd),
+            difference(
+                (row.height_mean, row.height_sd, row.seeds),
+                (height, height_sd, n)
+            ),
+            row.radius_2d_mean,
+            row.radius_2d_sd,
+            shown(radius, radius_sd),
+            difference(
+                (row.radius_2d_mean, row.radius_2d_sd, row.seeds),
+                (radius, radius_sd, n)
+            ),
+        );
     }
     s
 }
 
 /// `ensemble_height` and `ensemble_radius` (SVG, PNG): each seed, the seed
-/// mean, and the reference run if one was given.
+/// mean, and each reference run given.
 fn charts(
     out: &Path,
     scene: &Scene,
     finished: &[&Member],
     rows: &[Row],
-    reference: Option<&(String, figures::Run)>,
+    references: &[(String, figures::Run)],
 ) -> Result<()> {
     let days = |points: Vec<(f64, f64)>| -> Vec<(f64, f64)> {
         points
@@ -445,7 +558,7 @@ fn charts(
             points: days(rows.iter().map(|r| (r.time, of_row(r))).collect()),
             style: Style::Mean,
         });
-        if let Some((name, run)) = reference {
+        for (k, (name, run)) in references.iter().enumerate() {
             series.push(Series {
                 label: format!("{name} (R = {} m)", run.scene.particles.radius),
                 points: days(
@@ -455,8 +568,8 @@ fn charts(
                         .map(|r| (r.time, of_record(r)))
                         .collect(),
                 ),
-                // A colour no seed has.
-                style: Style::Model(finished.len()),
+                // Colours no seed has.
+                style: Style::Model(finished.len() + k),
             });
         }
         figures::draw(
@@ -505,6 +618,85 @@ mod tests {
         assert_eq!(mean, 5.0);
         assert!((sd - (32.0f64 / 7.0).sqrt()).abs() < 1e-12);
         assert_eq!(mean_sd(&[3.0]), (3.0, 0.0));
+    }
+
+    #[test]
+    fn the_difference_counts_both_means_standard_errors() {
+        // Four seeds at 105 ± 2 against one reference run: s.e. 1.
+        assert_eq!(
+            difference((105.0, 2.0, 4), (100.0, 0.0, 1)),
+            "+5.0 % (+5.0)"
+        );
+        // Against two reference runs at 100 ± 4: s.e. √(1 + 8) = 3.
+        assert_eq!(
+            difference((105.0, 2.0, 4), (100.0, 4.0, 2)),
+            "+5.0 % (+1.7)"
+        );
+        // One run against one run has no standard error.
+        assert_eq!(difference((95.0, 0.0, 1), (100.0, 0.0, 1)), "-5.0 %");
+    }
+
+    #[test]
+    fn the_reference_mean_is_over_the_runs_that_reached_the_time() {
+        let run = |records: Vec<Record>| figures::Run {
+            scene: Scene::builtin("quick").unwrap(),
+            records,
+        };
+        let references = [
+            (
+                "long".to_string(),
+                run(vec![record(0.0, 0.0), record(20.0, 20.0)]),
+            ),
+            (
+                "short".to_string(),
+                run(vec![record(0.0, 0.0), record(10.0, 6.0)]),
+            ),
+        ];
+        let ((mean, sd), n) = reference_stats(&references, 10.0, |r| r.height).unwrap();
+        assert_eq!(n, 2);
+        assert_eq!(mean, 8.0);
+        assert!((sd - 8.0f64.sqrt()).abs() < 1e-12);
+        assert_eq!(
+            reference_stats(&references, 20.0, |r| r.height),
+            Some(((20.0, 0.0), 1))
+        );
+        assert_eq!(reference_stats(&references, 30.0, |r| r.height), None);
+    }
+
+    /// `--reuse` reads a finished run of the seed's own scene back and
+    /// runs the seed when the directory holds another scene, another
+    /// seed, or a run that stopped short.
+    #[test]
+    fn reuse_reads_back_only_a_finished_run_of_the_same_scene() {
+        let mut scene = Scene::builtin("quick").unwrap();
+        scene.run.duration = 120.0;
+        let dir = std::env::temp_dir().join(format!("dome-reuse-{}", std::process::id()));
+        let seed_dir = dir.join("seed_7");
+        let ran = member_or_reused(&scene, 7, &seed_dir, true).unwrap();
+        assert!(ran.wall_seconds.is_some() && ran.failure.is_none());
+        let read = member_or_reused(&scene, 7, &seed_dir, true).unwrap();
+        assert_eq!(read.wall_seconds, None);
+        // The CSV keeps the records to the digit.
+        assert_eq!(format!("{:?}", read.records), format!("{:?}", ran.records));
+        // Without --reuse, or for another seed, the seed is run.
+        assert!(member_or_reused(&scene, 7, &seed_dir, false)
+            .unwrap()
+            .wall_seconds
+            .is_some());
+        let mut seeded = scene.clone();
+        seeded.particles.seed = 8;
+        assert_eq!(finished_run(&seeded, &seed_dir).unwrap(), None);
+        // A longer duration than the run reached, or another setting.
+        let mut longer = scene.clone();
+        longer.particles.seed = 7;
+        longer.run.duration = 240.0;
+        assert_eq!(finished_run(&longer, &seed_dir).unwrap(), None);
+        let mut other = scene.clone();
+        other.particles.seed = 7;
+        other.set("run.mass_scaling", "30").unwrap();
+        assert_eq!(finished_run(&other, &seed_dir).unwrap(), None);
+        assert_eq!(finished_run(&scene, &dir.join("seed_9")).unwrap(), None);
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     /// Members run side by side give the numbers of the same seed run
