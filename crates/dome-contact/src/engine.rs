@@ -1693,6 +1693,7 @@ impl Engine {
                     .unwrap_or(0);
                 return Err(BlowUp {
                     particle: self.particles.id.get(fastest).copied().unwrap_or(0),
+                    position: self.position_of(fastest),
                     quantity: BlowUpQuantity::KineticEnergy,
                     value: 2f64.powi(self.energy_doublings as i32),
                     time: self.time,
@@ -1767,6 +1768,14 @@ impl Engine {
         partial.iter().sum()
     }
 
+    /// Particle `i`'s position, NaN if there is no such particle.
+    fn position_of(&self, i: usize) -> DVec2 {
+        self.particles
+            .body
+            .get(i)
+            .map_or(DVec2::NAN, |b| b.position)
+    }
+
     fn non_finite_error(&self) -> BlowUp {
         let p = &self.particles;
         for i in 0..p.len() {
@@ -1783,6 +1792,7 @@ impl Engine {
             };
             return BlowUp {
                 particle: p.id[i],
+                position: b.position,
                 quantity,
                 value: f64::NAN,
                 time: self.time,
@@ -1791,6 +1801,7 @@ impl Engine {
         }
         BlowUp {
             particle: 0,
+            position: DVec2::NAN,
             quantity: BlowUpQuantity::KineticEnergy,
             value: f64::NAN,
             time: self.time,
@@ -1806,6 +1817,7 @@ impl Engine {
             .unwrap_or(0);
         BlowUp {
             particle: p.id.get(worst).copied().unwrap_or(0),
+            position: self.position_of(worst),
             quantity: BlowUpQuantity::Velocity,
             value: p.body.get(worst).map_or(f64::NAN, |b| b.velocity.length()),
             time: self.time,
@@ -1838,6 +1850,7 @@ impl Engine {
         }
         BlowUp {
             particle: self.particles.id[worst.1],
+            position: self.position_of(worst.1),
             quantity: BlowUpQuantity::Overlap,
             value: worst.0,
             time: self.time,

@@ -92,11 +92,15 @@ impl std::fmt::Display for BlowUpQuantity {
 /// the step that detected it should be trusted or written out.
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
 #[error(
-    "numerical blow-up at t = {time} s (step {step}): {quantity} = {value} on particle id {particle}"
+    "numerical blow-up at t = {time} s (step {step}): {quantity} = {value} on particle id {particle} at {position} m"
 )]
 pub struct BlowUp {
     /// Stable id of the offending particle (for kinetic energy: the fastest one).
     pub particle: u64,
+    /// Where that particle was when the blow-up was detected (m; NaN when
+    /// its position is what went non-finite, or there is no particle): it
+    /// tells a run's weak spot (a conduit's bottom, a wall) at a glance.
+    pub position: glam::DVec2,
     /// What went wrong.
     pub quantity: BlowUpQuantity,
     /// The value that crossed the bound (NaN for non-finite values).

@@ -138,6 +138,15 @@ fn steps_above_critical_end_with_the_blow_up_error() {
                 );
                 assert!(b.time > 0.0 && b.step > 0);
                 assert!(b.step < 1000, "detected late: step {}", b.step);
+                // The error says where: the named disk's position, as the
+                // state stands at detection.
+                assert!(
+                    e.particles()
+                        .bodies()
+                        .iter()
+                        .any(|p| p.position == b.position),
+                    "{b}"
+                );
             }
             other => panic!("factor {factor}: expected a blow-up, got {other:?}"),
         }

@@ -190,7 +190,9 @@ fn contacts_softened_past_their_limit_stop_on_the_overlap_bound() {
         scene.bonds.stiffness *= factor;
         scene
     };
-    match run(soften(1.0 / 3000.0), 1800.0) {
+    let too_soft = soften(1.0 / 3000.0);
+    let geometry = too_soft.geometry.clone();
+    match run(too_soft, 1800.0) {
         Err(SimError::Step(dome_sim::contact::StepError::BlowUp(blow_up))) => {
             assert_eq!(
                 blow_up.quantity,
@@ -198,6 +200,12 @@ fn contacts_softened_past_their_limit_stop_on_the_overlap_bound() {
                 "{blow_up}"
             );
             assert!(blow_up.value > 0.5, "{blow_up}");
+            // Named with where it sits, inside the scene.
+            let at = blow_up.position;
+            assert!(
+                at.x.abs() <= geometry.floor_half_width && at.y >= -geometry.conduit_depth - 5.0,
+                "{blow_up}"
+            );
         }
         Err(other) => panic!("stopped by {other}"),
         Ok(sim) => panic!("ran to the end: {:?}", sim.records().last()),
