@@ -64,6 +64,11 @@ pub struct Args {
     /// `cargo xtask run` (linked or copied there as `seed_<seed>`) joins it.
     #[arg(long)]
     reuse: bool,
+    /// Per cent: the summary counts the single runs within this of the
+    /// references' mean in both H and R_2D at every time of the table (the
+    /// issue's target holds one run to 5 %).
+    #[arg(long, default_value_t = 5.0)]
+    tolerance: f64,
     /// Output directory (default `out/ensemble/<scene name and settings>`).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -340,7 +345,7 @@ pub fn run(args: &Args) -> Result<()> {
     } else {
         args.at.clone()
     };
-    let summary = summary(
+    let mut summary = summary(
         &scene,
         &members,
         wall,
@@ -349,11 +354,54 @@ pub fn run(args: &Args) -> Result<()> {
         &finished,
         &references,
     );
+    if !references.is_empty() {
+        let within = runs_within(&finished, &references, &at, args.tolerance / 100.0);
+        let seeds: Vec<String> = within.iter().map(|s| s.to_string()).collect();
+        let _ = writeln!(
+            summary,
+            "\nSingle runs within {} % of the reference in H and R_2D at every time above: {} of {}{}.",
+            args.tolerance,
+            within.len(),
+            members.len(),
+            if seeds.is_empty() {
+                String::new()
+            } else {
+                format!(" (seeds {})", seeds.join(", "))
+            }
+        );
+    }
     say_part!("{summary}");
     std::fs::write(out.join("ensemble.md"), &summary)?;
     charts(&out, &scene, &finished, &rows, &references)?;
     say!("wrote {}", out.display());
     Ok(())
+}
+
+/// The seeds of the runs within `tolerance` (a fraction) of the
+/// references' mean in both H and R_2D at every time of `at` that a
+/// reference reached; a run that did not reach such a time is not within.
+fn runs_within(
+    finished: &[&Member],
+    references: &[(String, figures::Run)],
+    at: &[f64],
+    tolerance: f64,
+) -> Vec<u64> {
+    let quantities: [fn(&Record) -> f64; 2] = [|r| r.height, |r| r.radius_2d];
+    finished
+        .iter()
+        .filter(|m| {
+            at.iter().all(|&t| {
+                quantities.iter().all(|&f| {
+                    let Some(((reference, _), _)) = reference_stats(references, t, f) else {
+                        return true;
+                    };
+                    value_at(&m.records, t, f)
+                        .is_some_and(|v| (v / reference - 1.0).abs() <= tolerance)
+                })
+            })
+        })
+        .map(|m| m.seed)
+        .collect()
 }
 
 /// The references' mean and sample standard deviation of `f` at `time`,
@@ -661,6 +709,46 @@ mod tests {
             Some(((20.0, 0.0), 1))
         );
         assert_eq!(reference_stats(&references, 30.0, |r| r.height), None);
+    }
+
+    #[test]
+    fn a_run_is_within_only_if_both_quantities_are_at_every_time() {
+        let member = |seed: u64, points: &[(f64, f64, f64)]| Member {
+            seed,
+            wall_seconds: None,
+            failure: None,
+            records: points
+                .iter()
+                .map(|&(time, height, radius_2d)| Record {
+                    time,
+                    height,
+                    radius_2d,
+                    ..Default::default()
+                })
+                .collect(),
+        };
+        let reference = member(0, &[(0.0, 100.0, 200.0), (10.0, 100.0, 200.0)]);
+        let references = [(
+            "reference".to_string(),
+            figures::Run {
+                scene: Scene::builtin("quick").unwrap(),
+                records: reference.records.clone(),
+            },
+        )];
+        let close = member(1, &[(0.0, 104.0, 191.0), (10.0, 96.0, 209.0)]);
+        let wide_late = member(2, &[(0.0, 100.0, 200.0), (10.0, 100.0, 211.0)]);
+        let short = member(3, &[(0.0, 100.0, 200.0), (5.0, 100.0, 200.0)]);
+        let members = [&close, &wide_late, &short];
+        assert_eq!(runs_within(&members, &references, &[0.0, 10.0], 0.05), [1]);
+        // Times the reference did not reach do not count.
+        assert_eq!(
+            runs_within(&members, &references, &[0.0, 30.0], 0.05),
+            [1, 2, 3]
+        );
+        assert_eq!(
+            runs_within(&members, &references, &[0.0, 10.0], 0.06),
+            [1, 2]
+        );
     }
 
     /// `--reuse` reads a finished run of the seed's own scene back and
