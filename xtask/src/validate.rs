@@ -44,13 +44,14 @@ fn experiments() -> impl Iterator<Item = &'static str> {
 
 /// The paper's experiment a scene reproduces: a coarse-disk variant
 /// (`shv_0.6_coarse`, `shv_0.6_fast` at its fastest safe setting,
-/// `shv_0.6_adaptive` or `shv_0.6_soft`) is held against the same
+/// `shv_0.6_adaptive`, `shv_0.6_soft` or `shv_0.6_spin`) is held against the same
 /// references as its scene.
 fn experiment_of(name: &str) -> &str {
     name.strip_suffix("_coarse")
         .or_else(|| name.strip_suffix("_fast"))
         .or_else(|| name.strip_suffix("_adaptive"))
         .or_else(|| name.strip_suffix("_soft"))
+        .or_else(|| name.strip_suffix("_spin"))
         .unwrap_or(name)
 }
 
@@ -483,6 +484,7 @@ mod tests {
             "shv_0.6_fast",
             "shv_0.6_adaptive",
             "shv_0.6_soft",
+            "shv_0.6_spin",
         ] {
             assert_eq!(super::experiment_of(name), "shv_0.6", "{name}");
         }

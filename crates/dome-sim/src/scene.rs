@@ -661,6 +661,7 @@ impl Scene {
             "shv_0.6_fast" => include_str!("../scenes/shv_0.6_fast.toml"),
             "shv_0.6_adaptive" => include_str!("../scenes/shv_0.6_adaptive.toml"),
             "shv_0.6_soft" => include_str!("../scenes/shv_0.6_soft.toml"),
+            "shv_0.6_spin" => include_str!("../scenes/shv_0.6_spin.toml"),
             other => return Err(SceneError::UnknownScene(other.to_string())),
         })
     }
@@ -678,7 +679,10 @@ impl Scene {
     /// days; against the mean of that and a second reference seed it is
     /// 5.7 % low in H at 5 days), and `shv_0.6_adaptive` with every
     /// stiffness halved (`shv_0.6_soft`: 1.42 × fewer steps; its six-seed
-    /// mean within 4.6 % of the seed-7 reference at 5, 10 and 23 days).
+    /// mean within 4.6 % of the seed-7 reference at 5, 10 and 23 days), and
+    /// `shv_0.6_adaptive` with every stiffness at 0.7 and disks four times
+    /// harder to spin (`shv_0.6_spin`: 1.70 × fewer steps than
+    /// `shv_0.6_adaptive`, session 28).
     pub const BUILTIN: &'static [&'static str] = &[
         "quick",
         "fig6_endogenous",
@@ -697,6 +701,7 @@ impl Scene {
         "shv_0.6_fast",
         "shv_0.6_adaptive",
         "shv_0.6_soft",
+        "shv_0.6_spin",
     ];
 
     /// The solidus pressure (Pa) the phase rule uses: given, or from the

@@ -243,6 +243,39 @@ fn the_soft_shv_scene_is_the_adaptive_one_with_every_stiffness_halved() {
     assert!((ratio / 2f64.sqrt() - 1.0).abs() < 1e-9, "{ratio}");
 }
 
+/// The spin SHV scene is the adaptive one with its three stiffnesses at
+/// 0.7 and disks four times harder to spin (session 28,
+/// docs/speed-accuracy.md) and nothing else; its conduit walls keep the
+/// floor's friction. Its first step is `√2/√0.7` times the adaptive
+/// scene's: the two devices' gains multiply.
+#[test]
+fn the_spin_shv_scene_is_the_adaptive_one_at_0_7_stiffness_and_four_times_the_spin_inertia() {
+    let spin = Scene::builtin("shv_0.6_spin").unwrap();
+    let mut adaptive = Scene::builtin("shv_0.6_adaptive").unwrap();
+    let stiff = adaptive.clone();
+    adaptive.name = spin.name.clone();
+    for (path, value) in [
+        ("materials.core.youngs_modulus", "0.21e9"),
+        ("materials.talus.youngs_modulus", "0.7e9"),
+        ("bonds.stiffness", "2.8e7"),
+        ("run.rotational_inertia_scaling", "4"),
+    ] {
+        adaptive.set(path, value).unwrap();
+    }
+    assert_eq!(adaptive, spin);
+    assert_eq!(spin.materials.conduit_wall_friction_angle, None);
+    let mut spin = dome_sim::Simulation::new(spin).unwrap();
+    let mut stiff = dome_sim::Simulation::new(stiff).unwrap();
+    spin.step().unwrap();
+    stiff.step().unwrap();
+    let ratio = spin.engine().time_step().unwrap() / stiff.engine().time_step().unwrap();
+    let expected = 2f64.sqrt() / 0.7f64.sqrt();
+    assert!(
+        (ratio / expected - 1.0).abs() < 1e-9,
+        "{ratio} against {expected}"
+    );
+}
+
 #[test]
 fn four_times_the_spin_inertia_takes_root_two_times_the_soft_shv_scenes_first_step() {
     let solid = Scene::builtin("shv_0.6_soft").unwrap();
