@@ -366,7 +366,11 @@ pub fn run(args: &Args) -> Result<()> {
             if seeds.is_empty() {
                 String::new()
             } else {
-                format!(" (seeds {})", seeds.join(", "))
+                format!(
+                    " (seed{} {})",
+                    if seeds.len() == 1 { "" } else { "s" },
+                    seeds.join(", ")
+                )
             }
         );
     }

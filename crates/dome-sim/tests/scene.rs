@@ -218,29 +218,42 @@ fn the_adaptive_shv_scene_is_the_fast_one_at_3_m_with_the_fill_and_adaptive_scal
     assert_eq!(sim.mass_scaling(), 1e3);
 }
 
+/// Built-in scene `name` is `shv_0.6_adaptive` with `settings` and nothing
+/// else, and its first step is `gain` times the adaptive scene's.
+fn assert_adaptive_variant(name: &str, settings: &[(&str, &str)], gain: f64) {
+    let variant = Scene::builtin(name).unwrap();
+    let mut adaptive = Scene::builtin("shv_0.6_adaptive").unwrap();
+    let stiff = adaptive.clone();
+    adaptive.name = variant.name.clone();
+    for (path, value) in settings {
+        adaptive.set(path, value).unwrap();
+    }
+    assert_eq!(adaptive, variant);
+    let mut variant = dome_sim::Simulation::new(variant).unwrap();
+    let mut stiff = dome_sim::Simulation::new(stiff).unwrap();
+    variant.step().unwrap();
+    stiff.step().unwrap();
+    let ratio = variant.engine().time_step().unwrap() / stiff.engine().time_step().unwrap();
+    assert!(
+        (ratio / gain - 1.0).abs() < 1e-9,
+        "{name}: {ratio} against {gain}"
+    );
+}
+
 /// The soft SHV scene is the adaptive one with its three stiffnesses
 /// halved (session 26, docs/speed-accuracy.md) and nothing else, and its
 /// first step is √2 times the adaptive scene's.
 #[test]
 fn the_soft_shv_scene_is_the_adaptive_one_with_every_stiffness_halved() {
-    let soft = Scene::builtin("shv_0.6_soft").unwrap();
-    let mut adaptive = Scene::builtin("shv_0.6_adaptive").unwrap();
-    let stiff = adaptive.clone();
-    adaptive.name = soft.name.clone();
-    for (path, value) in [
-        ("materials.core.youngs_modulus", "0.15e9"),
-        ("materials.talus.youngs_modulus", "0.5e9"),
-        ("bonds.stiffness", "2.0e7"),
-    ] {
-        adaptive.set(path, value).unwrap();
-    }
-    assert_eq!(adaptive, soft);
-    let mut soft = dome_sim::Simulation::new(soft).unwrap();
-    let mut stiff = dome_sim::Simulation::new(stiff).unwrap();
-    soft.step().unwrap();
-    stiff.step().unwrap();
-    let ratio = soft.engine().time_step().unwrap() / stiff.engine().time_step().unwrap();
-    assert!((ratio / 2f64.sqrt() - 1.0).abs() < 1e-9, "{ratio}");
+    assert_adaptive_variant(
+        "shv_0.6_soft",
+        &[
+            ("materials.core.youngs_modulus", "0.15e9"),
+            ("materials.talus.youngs_modulus", "0.5e9"),
+            ("bonds.stiffness", "2.0e7"),
+        ],
+        2f64.sqrt(),
+    );
 }
 
 /// The spin SHV scene is the adaptive one with its three stiffnesses at
@@ -251,28 +264,16 @@ fn the_soft_shv_scene_is_the_adaptive_one_with_every_stiffness_halved() {
 #[test]
 fn the_spin_shv_scene_is_the_adaptive_one_at_0_7_stiffness_and_four_times_the_spin_inertia() {
     let spin = Scene::builtin("shv_0.6_spin").unwrap();
-    let mut adaptive = Scene::builtin("shv_0.6_adaptive").unwrap();
-    let stiff = adaptive.clone();
-    adaptive.name = spin.name.clone();
-    for (path, value) in [
-        ("materials.core.youngs_modulus", "0.21e9"),
-        ("materials.talus.youngs_modulus", "0.7e9"),
-        ("bonds.stiffness", "2.8e7"),
-        ("run.rotational_inertia_scaling", "4"),
-    ] {
-        adaptive.set(path, value).unwrap();
-    }
-    assert_eq!(adaptive, spin);
     assert_eq!(spin.materials.conduit_wall_friction_angle, None);
-    let mut spin = dome_sim::Simulation::new(spin).unwrap();
-    let mut stiff = dome_sim::Simulation::new(stiff).unwrap();
-    spin.step().unwrap();
-    stiff.step().unwrap();
-    let ratio = spin.engine().time_step().unwrap() / stiff.engine().time_step().unwrap();
-    let expected = 2f64.sqrt() / 0.7f64.sqrt();
-    assert!(
-        (ratio / expected - 1.0).abs() < 1e-9,
-        "{ratio} against {expected}"
+    assert_adaptive_variant(
+        "shv_0.6_spin",
+        &[
+            ("materials.core.youngs_modulus", "0.21e9"),
+            ("materials.talus.youngs_modulus", "0.7e9"),
+            ("bonds.stiffness", "2.8e7"),
+            ("run.rotational_inertia_scaling", "4"),
+        ],
+        2f64.sqrt() / 0.7f64.sqrt(),
     );
 }
 
