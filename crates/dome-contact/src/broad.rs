@@ -1,14 +1,19 @@
-//! Broad phase: a Verlet neighbour list with a skin, built with parry2d's
-//! BVH over inflated AABBs.
+//! Broad phase: a Verlet neighbour list with a skin.
 //!
-//! Every leaf is a disk's AABB grown by `R + skin/2`. After a build, as long
-//! as no particle has moved more than `skin/2`, any pair now touching was
-//! closer than `R₁ + R₂ + skin` at the build and is in the list: the list
-//! never misses a contact, and is rebuilt only every few dozen steps.
+//! A build keeps every pair closer than `R₁ + R₂ + skin` (plus the bonds'
+//! reach). After it, as long as no particle has moved more than `skin/2`,
+//! any pair now touching was in reach at the build and is in the list: the
+//! list never misses a contact, and is rebuilt only every few dozen steps.
+//! The pairs come from a uniform grid of cells one largest reach wide (a
+//! pair in reach lies in one cell or two neighbouring ones); a periodic
+//! cell uses parry2d's BVH over inflated AABBs with ghosts across the
+//! boundary, and the walls' segments are a BVH too. Both searches keep the
+//! same pairs, those the reach test passes, so the list is the same set
+//! either way and sorted: the forces do not depend on the search.
 
 use glam::DVec2;
 use parry2d_f64::bounding_volume::Aabb;
-use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhLeafUpdateStatus, BvhWorkspace};
+use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy};
 use rayon::prelude::*;
 
 use crate::particles::Body;
@@ -101,38 +106,132 @@ pub(crate) fn pack(a: usize, b: usize) -> u64 {
     ((a as u64) << 32) | b as u64
 }
 
-/// The parry2d trees and their reusable workspace.
+/// The segments' parry2d tree and the grid's reusable buffers.
 #[derive(Default)]
 pub(crate) struct BroadPhase {
-    particles: Bvh,
     walls: Bvh,
-    workspace: BvhWorkspace,
-    /// Leaves in `particles` (a removal forces a fresh tree).
-    leaves: usize,
-    /// Whether `particles` must be rebuilt from scratch.
-    stale_tree: bool,
     /// Whether the wall tree must be rebuilt.
     stale_walls: bool,
-    updates: Vec<(Aabb, u32, f64)>,
-    statuses: Vec<BvhLeafUpdateStatus>,
+    grid: CellGrid,
 }
 
 impl std::fmt::Debug for BroadPhase {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("BroadPhase")
-            .field("leaves", &self.leaves)
+            .field("segment_leaves", &self.walls.leaf_count())
             .finish_non_exhaustive()
     }
 }
 
 impl Clone for BroadPhase {
-    /// The trees are caches: a clone starts from scratch and rebuilds them.
+    /// The tree and the grid are caches: a clone starts from scratch.
     fn clone(&self) -> Self {
         Self {
-            stale_tree: true,
             stale_walls: true,
             ..Self::default()
         }
+    }
+}
+
+/// Most grid cells per disk: a grid that would need more (a disk flung
+/// far from the rest) gets wider cells instead, which keeps every pair in
+/// reach in neighbouring cells and the memory in proportion to the disks.
+const CELLS_PER_DISK: usize = 4;
+
+/// A uniform grid over the disks' bounding box, its cells listed in a
+/// counting sort: the disks of cell `c` are `order[start[c]..start[c + 1]]`,
+/// by increasing index.
+#[derive(Default)]
+struct CellGrid {
+    /// Each disk's cell, `row * columns + column`.
+    cell_of: Vec<u32>,
+    /// Where each cell's disks begin in `order` (one more entry than cells).
+    start: Vec<u32>,
+    /// The disks, cell by cell.
+    order: Vec<u32>,
+}
+
+impl CellGrid {
+    /// Candidate pairs of `bodies` (no periodicity) into `keys`, sorted:
+    /// every pair `i < j` whose centres are closer than `R_i + R_j +
+    /// extra` (the reach test of the periodic tree's search).
+    fn pairs(&mut self, bodies: &[Body], extra: f64, keys: &mut Vec<u64>) {
+        keys.clear();
+        let n = bodies.len();
+        if n < 2 {
+            return;
+        }
+        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+        let mut largest = 0.0f64;
+        for b in bodies {
+            lo = lo.min(b.position);
+            hi = hi.max(b.position);
+            largest = largest.max(b.radius);
+        }
+        // Two disks in reach are less than a cell apart in x and in y.
+        let mut cell = 2.0 * largest + extra;
+        let span = hi - lo;
+        let cap = CELLS_PER_DISK * n + 64;
+        let dims = |cell: f64| {
+            // Saturating casts: a non-finite ratio gives 0 or the most.
+            let d = |s: f64| ((s / cell) as usize).saturating_add(1);
+            (d(span.x), d(span.y))
+        };
+        let (mut nx, mut ny) = dims(cell);
+        while nx.saturating_mul(ny) > cap && cell.is_finite() {
+            cell *= 2.0;
+            (nx, ny) = dims(cell);
+        }
+        if nx.saturating_mul(ny) > cap {
+            (nx, ny) = (1, 1);
+        }
+        let cells = nx * ny;
+        let index = |p: DVec2| {
+            let c = ((p - lo) / cell).as_uvec2();
+            ((c.x as usize).min(nx - 1), (c.y as usize).min(ny - 1))
+        };
+        self.cell_of.clear();
+        self.cell_of.extend(bodies.iter().map(|b| {
+            let (x, y) = index(b.position);
+            (y * nx + x) as u32
+        }));
+        self.start.clear();
+        self.start.resize(cells + 1, 0);
+        for &c in &self.cell_of {
+            self.start[c as usize + 1] += 1;
+        }
+        for c in 0..cells {
+            self.start[c + 1] += self.start[c];
+        }
+        self.order.clear();
+        self.order.resize(n, 0);
+        let mut fill = self.start[..cells].to_vec();
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            self.order[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        let (start, order, cell_of) = (&self.start, &self.order, &self.cell_of);
+        keys.par_extend((0..n).into_par_iter().flat_map_iter(|i| {
+            let p = &bodies[i];
+            let c = cell_of[i] as usize;
+            let (x, y) = (c % nx, c / nx);
+            let columns = x.saturating_sub(1)..=(x + 1).min(nx - 1);
+            let rows = y.saturating_sub(1)..=(y + 1).min(ny - 1);
+            rows.flat_map(move |row| {
+                let first = row * nx + *columns.start();
+                let last = row * nx + *columns.end();
+                order[start[first] as usize..start[last + 1] as usize]
+                    .iter()
+                    .filter_map(move |&j| {
+                        let j = j as usize;
+                        let q = &bodies[j];
+                        let reach = p.radius + q.radius + extra;
+                        (j > i && (q.position - p.position).length_squared() < reach * reach)
+                            .then(|| pack(i, j))
+                    })
+            })
+        }));
+        keys.par_sort_unstable();
     }
 }
 
@@ -173,11 +272,6 @@ fn periodic_leaves(bodies: &[Body], half: f64, period: f64) -> (Vec<Aabb>, Vec<u
 }
 
 impl BroadPhase {
-    /// Forget the particle tree (after removals renumber the leaves).
-    pub fn invalidate_particles(&mut self) {
-        self.stale_tree = true;
-    }
-
     /// Forget the wall tree (after a wall was added).
     pub fn invalidate_walls(&mut self) {
         self.stale_walls = true;
@@ -197,55 +291,36 @@ impl BroadPhase {
     ) {
         let half = 0.5 * (skin + range);
         let n = bodies.len();
-        // Which disk each leaf is: itself, or (periodic) a ghost's disk.
-        let mut ghost_of = Vec::new();
         if let Some(period) = period_x {
-            // Ghosts come and go: a fresh tree each time (periodic cells
-            // are small, and their lists are rebuilt seldom).
-            let leaves;
-            (leaves, ghost_of) = periodic_leaves(bodies, half, period);
-            self.particles = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
-            self.stale_tree = true;
-        } else if self.stale_tree || n < self.leaves {
-            let leaves: Vec<Aabb> = bodies.par_iter().map(|b| disk_aabb(b, half)).collect();
-            self.particles = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
-            self.stale_tree = false;
+            // The disks' tree, ghosts included: each pair of overlapping
+            // leaves is a pair of disks (a ghost stands for its disk).
+            let (leaves, ghost_of) = periodic_leaves(bodies, half, period);
+            let tree = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
+            // Kept if the disks are within the skin, then sorted (which
+            // also makes the order independent of how the traversal was
+            // split between threads).
+            let overlaps = tree.traverse_bvtt_single_tree_parallel::<false>();
+            let disk = |leaf: u32| match (leaf as usize).checked_sub(n) {
+                Some(g) => ghost_of[g] as usize,
+                None => leaf as usize,
+            };
+            list.keys.clear();
+            list.keys
+                .par_extend(overlaps.par_iter().filter_map(|&(a, b)| {
+                    let (a, b) = (disk(a), disk(b));
+                    let (a, b) = (a.min(b), a.max(b));
+                    let (p, q) = (&bodies[a], &bodies[b]);
+                    let reach = p.radius + q.radius + skin + range;
+                    let d = separation(period_x, p.position, q.position);
+                    (a != b && d.length_squared() < reach * reach).then(|| pack(a, b))
+                }));
+            list.keys.par_sort_unstable();
+            list.keys.dedup();
         } else {
-            self.updates.clear();
-            self.updates.par_extend(
-                bodies
-                    .par_iter()
-                    .enumerate()
-                    .map(|(i, b)| (disk_aabb(b, half), i as u32, 0.0)),
-            );
-            self.particles
-                .insert_or_update_batch_partially_parallel(&self.updates, &mut self.statuses);
-            self.particles.refit_parallel(&mut self.workspace);
+            self.grid.pairs(bodies, skin + range, &mut list.keys);
         }
-        self.leaves = n;
 
-        // Pairs: AABB overlaps from the tree, kept if the disks are within the
-        // skin, then sorted (which also makes the order independent of how the
-        // traversal was split between threads).
-        let overlaps = self.particles.traverse_bvtt_single_tree_parallel::<false>();
-        list.keys.clear();
-        let disk = |leaf: u32| match (leaf as usize).checked_sub(n) {
-            Some(g) => ghost_of[g] as usize,
-            None => leaf as usize,
-        };
-        list.keys
-            .par_extend(overlaps.par_iter().filter_map(|&(a, b)| {
-                let (a, b) = (disk(a), disk(b));
-                let (a, b) = (a.min(b), a.max(b));
-                let (p, q) = (&bodies[a], &bodies[b]);
-                let reach = p.radius + q.radius + skin + range;
-                let d = separation(period_x, p.position, q.position);
-                (a != b && d.length_squared() < reach * reach).then(|| pack(a, b))
-            }));
-        list.keys.par_sort_unstable();
-        list.keys.dedup();
-
-        // Walls: particle tree against segment tree.
+        // Walls: each disk's AABB against the segments' tree.
         if self.stale_walls {
             let leaves: Vec<Aabb> = segments
                 .iter()
@@ -258,20 +333,25 @@ impl BroadPhase {
             self.stale_walls = false;
         }
         list.wall_keys.clear();
-        if !segments.is_empty() && n > 0 {
-            for (p, s) in self
-                .particles
-                .leaf_pairs(&self.walls, |a, b| a.intersects(b))
-            {
-                let (p, s) = (p as usize, s as usize);
-                let b = &bodies[p];
-                if segments[s].distance(b.position) < b.radius + skin {
-                    list.wall_keys.push(pack(p, s));
-                }
-            }
-            list.wall_keys.sort_unstable();
-            list.wall_keys.dedup();
+        let near = |p: usize, s: u32| {
+            let (b, s) = (&bodies[p], s as usize);
+            (segments[s].distance(b.position) < b.radius + skin).then(|| pack(p, s))
+        };
+        // (A periodic engine has no walls.)
+        if !segments.is_empty() {
+            // Each disk's AABB against the segments' tree.
+            let walls = &self.walls;
+            list.wall_keys
+                .par_extend((0..n).into_par_iter().flat_map_iter(|p| {
+                    let aabb = disk_aabb(&bodies[p], half);
+                    walls
+                        .intersect_aabb(&aabb)
+                        .filter_map(|s| near(p, s))
+                        .collect::<Vec<_>>()
+                }));
         }
+        list.wall_keys.sort_unstable();
+        list.wall_keys.dedup();
 
         list.position_at_build.clear();
         list.position_at_build
@@ -358,7 +438,81 @@ impl NeighbourList {
 
 #[cfg(test)]
 mod tests {
-    use super::part_count;
+    use super::{part_count, unpack, CellGrid};
+    use crate::particles::{Body, Fixity};
+    use glam::DVec2;
+
+    fn disk(x: f64, y: f64, radius: f64) -> Body {
+        Body {
+            position: DVec2::new(x, y),
+            velocity: DVec2::ZERO,
+            angular_velocity: 0.0,
+            radius,
+            inv_mass: 1.0,
+            material: 0,
+            fixity: Fixity::default(),
+            asleep: false,
+        }
+    }
+
+    /// Every pair `i < j` closer than `R_i + R_j + extra`, in order.
+    fn brute_force(bodies: &[Body], extra: f64) -> Vec<(usize, usize)> {
+        let mut pairs = Vec::new();
+        for (i, p) in bodies.iter().enumerate() {
+            for (j, q) in bodies.iter().enumerate().skip(i + 1) {
+                let reach = p.radius + q.radius + extra;
+                if (q.position - p.position).length_squared() < reach * reach {
+                    pairs.push((i, j));
+                }
+            }
+        }
+        pairs
+    }
+
+    fn grid_pairs(bodies: &[Body], extra: f64) -> Vec<(usize, usize)> {
+        let mut keys = Vec::new();
+        CellGrid::default().pairs(bodies, extra, &mut keys);
+        keys.into_iter().map(unpack).collect()
+    }
+
+    #[test]
+    fn the_grid_finds_the_pairs_in_reach_across_cells_and_sizes() {
+        // A 20 x 20 lattice, radii from 0.5 to 2 (some pairs touch, some
+        // do not), shuffled so that a cell's disks are not neighbours in index.
+        let mut bodies = Vec::new();
+        for k in 0..400u64 {
+            // 7919 is prime to 400: each lattice site once.
+            let site = (k * 7919) % 400;
+            let (ix, iy) = (site % 20, site / 20);
+            let radius = 0.5 + 1.5 * ((k * 31) % 17) as f64 / 16.0;
+            bodies.push(disk(2.9 * ix as f64, 2.7 * iy as f64 - 30.0, radius));
+        }
+        for extra in [0.0, 0.3, 2.5] {
+            let expected = brute_force(&bodies, extra);
+            assert!(expected.len() > 200, "{} pairs", expected.len());
+            assert_eq!(grid_pairs(&bodies, extra), expected, "extra {extra}");
+        }
+    }
+
+    #[test]
+    fn a_disk_flung_far_widens_the_cells_and_misses_no_pair() {
+        // Two far clusters: the grid over both would need 10^10 cells.
+        let mut bodies: Vec<Body> = (0..50).map(|k| disk(1.9 * k as f64, 0.0, 1.0)).collect();
+        bodies.push(disk(1e9, 1e9, 1.0));
+        bodies.push(disk(1e9 + 1.5, 1e9, 1.0));
+        let pairs = grid_pairs(&bodies, 0.2);
+        assert_eq!(pairs, brute_force(&bodies, 0.2));
+        assert!(pairs.contains(&(50, 51)) && pairs.contains(&(0, 1)));
+        // Nothing, one disk, and disks on one spot.
+        assert!(grid_pairs(&[], 0.2).is_empty());
+        assert!(grid_pairs(&bodies[..1], 0.2).is_empty());
+        let stacked = [
+            disk(3.0, 3.0, 1.0),
+            disk(3.0, 3.0, 1.0),
+            disk(3.0, 3.0, 1.0),
+        ];
+        assert_eq!(grid_pairs(&stacked, 0.0), [(0, 1), (0, 2), (1, 2)]);
+    }
 
     #[test]
     fn small_lists_are_cut_finer_and_big_lists_as_before() {

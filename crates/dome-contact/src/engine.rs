@@ -487,8 +487,8 @@ pub struct Engine {
     energy_doublings: u32,
 }
 
-/// An engine as a checkpoint stores it: everything but caches (the parry
-/// trees, the hot-loop law table, the force buffers), which are rebuilt on
+/// An engine as a checkpoint stores it: everything but caches (the broad
+/// phase's trees and grid, the hot-loop law table, the force buffers), which are rebuilt on
 /// load. Resuming gives bit-identical steps: the neighbour list, contact
 /// histories (with their `loaded` flags), the step and the blow-up
 /// counters are all kept.
@@ -601,7 +601,6 @@ impl<'de> Deserialize<'de> for Engine {
             s.list.index(n);
         }
         let mut broad = BroadPhase::default();
-        broad.invalidate_particles();
         broad.invalidate_walls();
         Ok(Self {
             laws: s.model.coefficient_table(),
@@ -963,7 +962,6 @@ impl Engine {
             false,
         );
         self.particles.retain(&keep);
-        self.broad.invalidate_particles();
         self.list_stale = true;
         self.forces_valid = false;
         removed

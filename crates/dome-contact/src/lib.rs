@@ -17,7 +17,8 @@
 //!   either spring force reaches its strength (Eqs. 12–13), then breaks.
 //!
 //! Walls are rigid segments and polylines with the same laws. The neighbour
-//! list is a Verlet list with a skin, built with parry2d's BVH. Integration
+//! list is a Verlet list with a skin, built on a uniform grid of cells (a
+//! parry2d BVH for the wall segments and for periodic cells). Integration
 //! is the central-difference (leapfrog) scheme, velocity Verlet with fused
 //! half kicks, with optional PFC local damping. The critical step is
 //! estimated from masses and stiffnesses ([`Engine::critical_time_step`]);
