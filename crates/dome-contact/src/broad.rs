@@ -168,8 +168,9 @@ impl CellGrid {
             hi = hi.max(b.position);
             largest = largest.max(b.radius);
         }
-        // Two disks in reach are less than a cell apart in x and in y.
-        let mut cell = 2.0 * largest + extra;
+        // Two disks in reach are less than a cell apart in x and in y. (Radii
+        // are positive; the floor only keeps the doubling below finite.)
+        let mut cell = (2.0 * largest + extra).max(f64::MIN_POSITIVE);
         let span = hi - lo;
         let cap = CELLS_PER_DISK * n + 64;
         let dims = |cell: f64| {
