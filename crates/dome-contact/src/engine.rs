@@ -488,10 +488,10 @@ pub struct Engine {
 }
 
 /// An engine as a checkpoint stores it: everything but caches (the broad
-/// phase's trees and grid, the hot-loop law table, the force buffers), which are rebuilt on
-/// load. Resuming gives bit-identical steps: the neighbour list, contact
-/// histories (with their `loaded` flags), the step and the blow-up
-/// counters are all kept.
+/// phase's trees and grid, the hot-loop law table, the force buffers),
+/// which are rebuilt on load. Resuming gives bit-identical steps: the
+/// neighbour list, contact histories (with their `loaded` flags), the step
+/// and the blow-up counters are all kept.
 #[derive(Serialize)]
 struct EngineStateRef<'a> {
     config: &'a EngineConfig,
