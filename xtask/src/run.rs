@@ -195,6 +195,16 @@ pub fn run(args: &Args) -> Result<()> {
                 sim.scene().run.mass_scaling
             );
         }
+        if let Some(largest) = sim.scene().run.local_mass_scaling {
+            let factors = sim.local_mass_factors();
+            let heavier = factors.iter().filter(|&&f| f > 1.0 + 1e-9).count();
+            let mean = factors.iter().sum::<f64>() / factors.len().max(1) as f64;
+            say!(
+                "local mass scaling at the end: {heavier} of {} disks heavier, mean factor {mean:.4}, largest {:.4} (run.local_mass_scaling {largest})",
+                factors.len(),
+                factors.iter().copied().fold(1.0, f64::max)
+            );
+        }
     }
     print_time_shares(&sim, first_stats, first_record, wall);
     say!("wrote {}", out.display());

@@ -85,6 +85,11 @@ enum Device {
     /// (`run.rotational_inertia_scaling`): the contacts' shear with the
     /// spins sets the step, which grows by up to 1.22, 1.41 and 1.49 ×.
     RotationalInertia,
+    /// The disks whose own step is shortest made up to 1.5, 2 and 4 times
+    /// heavier, their weights kept (`run.local_mass_scaling`, with the
+    /// adaptive step at the scene's fraction): the step grows by up to
+    /// √f.
+    LocalMassScaling,
     /// The conduit's walls at 20° and frictionless
     /// (`materials.conduit_wall_friction_angle`): what the piston pushes
     /// against, not the flux.
@@ -108,12 +113,13 @@ impl Device {
             Device::LocalDamping => "local damping",
             Device::AdaptiveMassScaling => "adaptive mass scaling",
             Device::RotationalInertia => "rotational inertia",
+            Device::LocalMassScaling => "local mass scaling",
             Device::ConduitWalls => "conduit walls",
             Device::SceneDefaults => "scene defaults",
         }
     }
 
-    const ALL: [Device; 13] = [
+    const ALL: [Device; 14] = [
         Device::MassScaling,
         Device::TimeCompression,
         Device::TimeStep,
@@ -125,6 +131,7 @@ impl Device {
         Device::LocalDamping,
         Device::AdaptiveMassScaling,
         Device::RotationalInertia,
+        Device::LocalMassScaling,
         Device::ConduitWalls,
         Device::SceneDefaults,
     ];
@@ -299,6 +306,16 @@ fn ladder(base: &Scene, reference: &Scene, devices: &[Device]) -> Vec<Rung> {
         add(Device::RotationalInertia, format!("I × {f}"), &|s| {
             s.run.rotational_inertia_scaling = f
         });
+    }
+    for f in [1.5, 2.0, 4.0] {
+        add(
+            Device::LocalMassScaling,
+            format!("local mass × {f}"),
+            &|s| {
+                s.run.time_step_control = StepControl::Adaptive;
+                s.run.local_mass_scaling = Some(f);
+            },
+        );
     }
     for phi in [20.0, 0.0] {
         add(

@@ -1099,6 +1099,42 @@ impl Engine {
         Ok(())
     }
 
+    /// Local mass scaling: particle `i`'s mass and moment of inertia times
+    /// `factor`, its weight kept. The weight of the added mass is carried by
+    /// an opposing external force, `m (1 − factor) g` added to the
+    /// particle's ([`Particles::external_force`]), so contact forces at rest
+    /// and stresses are unchanged; only the disk's inertia grows (a free
+    /// fall goes at `g / factor`) and with it its own stable step, as
+    /// `√factor`. Velocities are kept. A later [`Engine::scale_inertia`]
+    /// keeps both weights, the external force included. The step is
+    /// resolved again at the next step.
+    ///
+    /// ```
+    /// use dome_contact::{glam::DVec2, ContactLaw, ContactModel, Engine, EngineConfig, ParticleSpec};
+    ///
+    /// let mut engine = Engine::new(EngineConfig::default(), ContactModel::uniform(ContactLaw::default()).unwrap()).unwrap();
+    /// engine.add_particle(ParticleSpec::new(DVec2::ZERO, 1.0, 2500.0)).unwrap();
+    /// let weight = engine.particles().mass()[0] * engine.config().gravity;
+    /// engine.scale_particle_inertia(0, 1.5).unwrap();
+    /// let p = engine.particles();
+    /// let kept = p.mass()[0] * engine.config().gravity + p.external_force(0);
+    /// assert!((kept - weight).length() < 1e-12 * weight.length());
+    /// assert!(engine.scale_particle_inertia(0, f64::NAN).is_err());
+    /// assert!(engine.scale_particle_inertia(1, 2.0).is_err());
+    /// ```
+    pub fn scale_particle_inertia(&mut self, i: usize, factor: f64) -> Result<(), ContactError> {
+        self.particles.check_index(i)?;
+        positive("scale_particle_inertia.factor", factor)?;
+        let p = &mut self.particles;
+        p.external_force[i] += p.mass[i] * (1.0 - factor) * self.config.gravity;
+        p.has_loads |= p.external_force[i] != DVec2::ZERO;
+        p.mass[i] *= factor;
+        p.body[i].inv_mass /= factor;
+        p.inv_inertia[i] /= factor;
+        self.dt = None;
+        Ok(())
+    }
+
     /// Give particle `i` another material (a phase change): its contacts
     /// follow the new material's laws from the next step on. Refused, and
     /// nothing changed, if the new material's laws make the step in use

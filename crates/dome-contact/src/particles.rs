@@ -285,6 +285,12 @@ impl Particles {
         Ok(())
     }
 
+    /// The constant external force on particle `i` (N); zero for an index
+    /// out of range.
+    pub fn external_force(&self, i: usize) -> DVec2 {
+        self.external_force.get(i).copied().unwrap_or_default()
+    }
+
     /// Set a constant external torque on particle `i` (N m).
     pub fn set_external_torque(&mut self, i: usize, t: f64) -> Result<(), ContactError> {
         self.check_index(i)?;

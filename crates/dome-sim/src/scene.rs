@@ -415,6 +415,23 @@ pub struct RunSettings {
     /// θ / (1 + f/2)` (docs/speed-accuracy.md). Default 1.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub rotational_inertia_scaling: f64,
+    /// Local mass scaling: the largest factor `f` (≥ 1) by which a disk's
+    /// mass and moment of inertia may grow beyond `mass_scaling` where its
+    /// own stable step is among the shortest. Every tenth phase check, each
+    /// disk whose limit at its own mass stands below `1.1 √f` times the
+    /// shortest is made heavier, by `(1.1 √f × shortest / limit)²` and at
+    /// most `f`, so that its limit reaches that much (the headroom of 1.1
+    /// keeps a contact gained before the next setting from setting the
+    /// step); its weight is kept (dome-contact's
+    /// `Engine::scale_particle_inertia`), so only inertia grows, and only
+    /// where the step is set, as PFC's density scaling and explicit
+    /// finite-element codes do. The step grows by up to `√f` where the
+    /// disks' limits are narrow (`shv_0.6_spin` at 2: 1.28 × fewer steps).
+    /// The quasi-static guard reads `mass_scaling` alone. With
+    /// `time_step_control = "adaptive"` only. Default off
+    /// (docs/speed-accuracy.md, "Heavier where the step is set").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub local_mass_scaling: Option<f64>,
     /// Neighbour-list skin over the mean radius (> 0). The list is rebuilt
     /// when a disk has moved half the skin, and never misses a contact: the
     /// skin trades rebuilds against candidate pairs, not accuracy. Default
@@ -975,6 +992,16 @@ impl Scene {
             "run.rotational_inertia_scaling",
             r.rotational_inertia_scaling,
         )?;
+        if let Some(f) = r.local_mass_scaling {
+            at_least_one("run.local_mass_scaling", f)?;
+            if r.time_step_control == StepControl::Fixed {
+                return Err(SceneError::Conflict {
+                    field: "run.local_mass_scaling",
+                    value: "set",
+                    reason: "the masses follow the step's limits at each phase check: use time_step_control = \"adaptive\"",
+                });
+            }
+        }
         if c > 1.0 && matches!(self.bonds.rheology, Rheology::Paper) {
             return Err(SceneError::InvalidValue {
                 field: "run.time_compression",

@@ -19,6 +19,13 @@ const CHECKPOINT_MAGIC: &[u8; 8] = b"DOMESIM\0";
 /// engine settings gained `period_x`; 5: the bond set its dashpot scheme).
 const CHECKPOINT_VERSION: u32 = 5;
 
+/// Phase checks between two settings of `run.local_mass_scaling`'s mass
+/// factors.
+const LOCAL_MASS_CHECKS: u64 = 10;
+/// How far past `√f` times the shortest limit the lifted disks' limits are
+/// aimed (`run.local_mass_scaling = f`).
+const LOCAL_MASS_HEADROOM: f64 = 1.1;
+
 /// Material indices in the engine.
 pub const CORE: u16 = 0;
 /// Talus.
@@ -263,6 +270,9 @@ impl Simulation {
             return Ok(());
         };
         if self.scene.run.time_step_control == StepControl::Adaptive {
+            if let Some(largest) = self.scene.run.local_mass_scaling {
+                self.scale_masses_locally(largest)?;
+            }
             // Resolved now, from the present state (one estimate), rather
             // than at the next step after whatever this check changes.
             let fraction = self.scene.run.time_step_fraction;
@@ -283,6 +293,64 @@ impl Simulation {
             ));
         }
         Ok(())
+    }
+
+    /// `run.local_mass_scaling`: each disk's mass factor set again from
+    /// the limits of the present state, so that no disk's own stable step
+    /// stands below `LOCAL_MASS_HEADROOM √largest` times the shortest at
+    /// the disks' own masses, unless it would have to be more than
+    /// `largest` times heavier (the shortest's disk is that). Every
+    /// `LOCAL_MASS_CHECKS` phase checks: the limits move slowly, and the
+    /// step, resolved at every check, follows whatever they do between.
+    fn scale_masses_locally(&mut self, largest: f64) -> Result<(), SimError> {
+        let checks = self.engine.steps() / self.scene.phase.interval.max(1);
+        if !checks.is_multiple_of(LOCAL_MASS_CHECKS) {
+            return Ok(());
+        }
+        // The limits at the disks' own masses, measured, not inferred: a
+        // heavier disk's limit grows by less than the root of its factor
+        // (its neighbours' masses stay in the coupling terms).
+        for (i, factor) in self.local_mass_factors().into_iter().enumerate() {
+            if factor != 1.0 {
+                self.engine.scale_particle_inertia(i, 1.0 / factor)?;
+            }
+        }
+        let own = self.engine.critical_time_steps_with(&self.bonds);
+        let Some(shortest) = own.iter().copied().min_by(f64::total_cmp) else {
+            return Ok(());
+        };
+        // Aimed a little past the step the heaviest allow (the shortest
+        // disk made `largest` times heavier), so that a contact gained by
+        // a lifted disk before the next setting does not set the step.
+        let target = LOCAL_MASS_HEADROOM * largest.sqrt() * shortest;
+        for (i, &limit) in own.iter().enumerate() {
+            let wanted = (target / limit).powi(2).clamp(1.0, largest);
+            if wanted.is_finite() && wanted > 1.0 {
+                self.engine.scale_particle_inertia(i, wanted)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Each disk's local mass factor (`run.local_mass_scaling`; 1 for a
+    /// disk at its own mass): its mass's weight over its true weight, read
+    /// back from the external force that carries the difference (dome-sim
+    /// sets no other), so that checkpoints hold it with the masses.
+    pub fn local_mass_factors(&self) -> Vec<f64> {
+        let p = self.engine.particles();
+        let g = self.engine.config().gravity.y;
+        p.mass()
+            .iter()
+            .enumerate()
+            .map(|(i, &m)| {
+                let extra = p.external_force(i).y;
+                if extra == 0.0 || g == 0.0 {
+                    1.0
+                } else {
+                    m * g / (m * g + extra)
+                }
+            })
+            .collect()
     }
 
     /// Remove the disks that fell off an end of the floor (beyond it, and
@@ -933,6 +1001,27 @@ impl Simulation {
         Ok(())
     }
 
+    /// Kinetic energy with the true masses (J): the engine's over the mass
+    /// scaling, and over each disk's local factor
+    /// (`run.local_mass_scaling`) where one is set.
+    fn true_kinetic_energy(&self) -> f64 {
+        let p = self.engine.particles();
+        let s = self.mass_scaling();
+        if self.scene.run.local_mass_scaling.is_none() {
+            return p.kinetic_energy() / s;
+        }
+        let factors = self.local_mass_factors();
+        p.bodies()
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                let spin = b.angular_velocity * b.angular_velocity * p.inertia(i);
+                0.5 * (p.mass()[i] * b.velocity.length_squared() + spin) / factors[i]
+            })
+            .sum::<f64>()
+            / s
+    }
+
     /// Measure the dome now.
     pub fn record(&self) -> Result<Record, SimError> {
         let p = self.engine.particles();
@@ -954,7 +1043,6 @@ impl Simulation {
         } else {
             f64::NAN
         };
-        let s = self.mass_scaling();
         let core = p.bodies().iter().filter(|b| b.material == CORE).count();
         Ok(Record {
             time: self.time(),
@@ -972,7 +1060,7 @@ impl Simulation {
             core,
             talus: p.len() - core,
             bonds: self.bonds.len(),
-            kinetic_energy: p.kinetic_energy() / s,
+            kinetic_energy: self.true_kinetic_energy(),
             inertial_number: self.inertial_peak,
             removed: self.removed,
             sleeping: self.engine.particles().sleeping(),

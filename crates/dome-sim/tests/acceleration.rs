@@ -535,6 +535,71 @@ fn spin_inertia_scaling_takes_fewer_steps_and_keeps_the_dome_of_its_reference() 
 }
 
 #[test]
+fn local_mass_scaling_takes_fewer_steps_and_keeps_the_dome_of_its_reference() {
+    // The disks whose own step is shortest made up to twice as heavy, at
+    // each tenth phase check, their weights kept: against the same adaptive
+    // step without. Three seeds each, bounded as the other devices are.
+    let adaptive = |s: &mut Scene| s.set("run.time_step_control", "adaptive").unwrap();
+    let reference = quick_seeds(&adaptive);
+    let scaled = quick_seeds(&|s| {
+        adaptive(s);
+        s.set("run.local_mass_scaling", "2.0").unwrap();
+    });
+    let steps = |runs: &[Simulation]| runs.iter().map(|s| s.engine().steps()).sum::<u64>() as f64;
+    let fewer = steps(&reference) / steps(&scaled);
+    eprintln!("local mass scaling 2: {fewer:.3} times fewer steps");
+    // At most √2 × the headroom's 1.1 (the shortest limit's disk twice as
+    // heavy); at least what the heavier tenth of the disks alone would buy.
+    assert!(
+        (1.1..=1.1 * 2f64.sqrt()).contains(&fewer),
+        "{fewer} times fewer steps"
+    );
+    for sim in &scaled {
+        // No disk past the bound, some lifted, and every weight the disk's
+        // own: the masses' weights and the forces that carry the added
+        // ones sum to the true weights.
+        let factors = sim.local_mass_factors();
+        assert!(factors
+            .iter()
+            .all(|&f| (1.0 - 1e-9..=2.0 + 1e-9).contains(&f)));
+        assert!(factors.iter().filter(|&&f| f > 1.01).count() > 10);
+        let engine = sim.engine();
+        let p = engine.particles();
+        let g = engine.config().gravity.y;
+        let weight: f64 = (0..p.len())
+            .map(|i| p.mass()[i] * g + p.external_force(i).y)
+            .sum();
+        let true_weight: f64 = (0..p.len()).map(|i| p.mass()[i] / factors[i] * g).sum();
+        assert!(
+            (weight / true_weight - 1.0).abs() < 1e-12,
+            "{weight} N against {true_weight} N"
+        );
+    }
+    assert_within_the_noise(&[(
+        "local mass scaling 2",
+        last_means(&scaled),
+        last_means(&reference),
+    )]);
+    // Below 1, or with the fixed step, it is refused by name.
+    for bad in ["0.5", "nan", "inf"] {
+        let mut scene = quick(1.0);
+        adaptive(&mut scene);
+        assert!(scene.set("run.local_mass_scaling", bad).is_err(), "{bad}");
+        scene.run.local_mass_scaling = bad.parse().ok();
+        assert_refused(&scene, "run.local_mass_scaling");
+    }
+    let mut fixed = quick(1.0);
+    fixed.run.local_mass_scaling = Some(2.0);
+    assert!(matches!(
+        fixed.validate(),
+        Err(SceneError::Conflict {
+            field: "run.local_mass_scaling",
+            ..
+        })
+    ));
+}
+
+#[test]
 fn smooth_conduit_walls_keep_the_dome_of_its_reference() {
     // The conduit's walls frictionless (the floor as it was): the piston
     // still delivers the history, and the dome stays within the noise of

@@ -86,6 +86,28 @@ fn a_resumed_run_with_implicit_dashpots_and_an_adaptive_step_is_bit_identical() 
     resume_matches(quick_implicit_adaptive, "implicit");
 }
 
+/// The quick dome with local mass scaling: the disks' mass factors live in
+/// their masses and the external forces that carry the added weight.
+fn quick_local_mass() -> Simulation {
+    let mut scene = Scene::builtin("quick").unwrap();
+    scene.set("run.time_step_control", "adaptive").unwrap();
+    scene.set("run.local_mass_scaling", "2.0").unwrap();
+    Simulation::new(scene).unwrap()
+}
+
+#[test]
+fn a_resumed_run_with_local_mass_scaling_is_bit_identical() {
+    let mut probe = quick_local_mass();
+    probe.run_until(250.0, |_, _| true).unwrap();
+    let heavier = probe
+        .local_mass_factors()
+        .iter()
+        .filter(|&&f| f > 1.0 + 1e-9)
+        .count();
+    assert!(heavier > 10, "{heavier} disks heavier");
+    resume_matches(quick_local_mass, "local-mass");
+}
+
 #[test]
 fn a_resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     resume_matches(quick, "plain");
