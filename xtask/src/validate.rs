@@ -44,7 +44,7 @@ fn experiments() -> impl Iterator<Item = &'static str> {
 
 /// The paper's experiment a scene reproduces: a coarse-disk variant
 /// (`shv_0.6_coarse`, `shv_0.6_fast` at its fastest safe setting,
-/// `shv_0.6_adaptive`, `shv_0.6_soft` or `shv_0.6_spin`) is held against the same
+/// `shv_0.6_adaptive`, `shv_0.6_soft`, `shv_0.6_spin` or `shv_0.6_local_mass`) is held against the same
 /// references as its scene.
 fn experiment_of(name: &str) -> &str {
     name.strip_suffix("_coarse")
@@ -52,6 +52,7 @@ fn experiment_of(name: &str) -> &str {
         .or_else(|| name.strip_suffix("_adaptive"))
         .or_else(|| name.strip_suffix("_soft"))
         .or_else(|| name.strip_suffix("_spin"))
+        .or_else(|| name.strip_suffix("_local_mass"))
         .unwrap_or(name)
 }
 
@@ -485,6 +486,7 @@ mod tests {
             "shv_0.6_adaptive",
             "shv_0.6_soft",
             "shv_0.6_spin",
+            "shv_0.6_local_mass",
         ] {
             assert_eq!(super::experiment_of(name), "shv_0.6", "{name}");
         }

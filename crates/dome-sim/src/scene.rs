@@ -679,6 +679,7 @@ impl Scene {
             "shv_0.6_adaptive" => include_str!("../scenes/shv_0.6_adaptive.toml"),
             "shv_0.6_soft" => include_str!("../scenes/shv_0.6_soft.toml"),
             "shv_0.6_spin" => include_str!("../scenes/shv_0.6_spin.toml"),
+            "shv_0.6_local_mass" => include_str!("../scenes/shv_0.6_local_mass.toml"),
             other => return Err(SceneError::UnknownScene(other.to_string())),
         })
     }
@@ -699,7 +700,11 @@ impl Scene {
     /// mean within 4.6 % of the seed-7 reference at 5, 10 and 23 days), and
     /// `shv_0.6_adaptive` with every stiffness at 0.7 and disks four times
     /// harder to spin (`shv_0.6_spin`: 1.70 × fewer steps than
-    /// `shv_0.6_adaptive`, session 28).
+    /// `shv_0.6_adaptive`, session 28), and `shv_0.6_spin` with the disks
+    /// whose own step is shortest made up to twice as heavy
+    /// (`shv_0.6_local_mass`: 1.28 × fewer steps than `shv_0.6_spin`, its
+    /// six-seed mean within 4.5 % of both reference seeds at 5, 10 and 23
+    /// days, session 30).
     pub const BUILTIN: &'static [&'static str] = &[
         "quick",
         "fig6_endogenous",
@@ -719,6 +724,7 @@ impl Scene {
         "shv_0.6_adaptive",
         "shv_0.6_soft",
         "shv_0.6_spin",
+        "shv_0.6_local_mass",
     ];
 
     /// The solidus pressure (Pa) the phase rule uses: given, or from the

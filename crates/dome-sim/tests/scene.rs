@@ -277,6 +277,38 @@ fn the_spin_shv_scene_is_the_adaptive_one_at_0_7_stiffness_and_four_times_the_sp
     );
 }
 
+/// The local-mass SHV scene is the spin one with the disks whose own step
+/// is shortest made up to twice as heavy (session 30) and nothing else. At
+/// its first setting of the factors (the tenth phase check) its step grows
+/// past the spin scene's by most of `√2`, no disk more than twice as heavy.
+#[test]
+fn the_local_mass_shv_scene_is_the_spin_one_with_disks_up_to_twice_as_heavy() {
+    let local = Scene::builtin("shv_0.6_local_mass").unwrap();
+    let mut spin = Scene::builtin("shv_0.6_spin").unwrap();
+    spin.name = local.name.clone();
+    spin.set("run.local_mass_scaling", "2.0").unwrap();
+    assert_eq!(spin, local);
+    let mut local = dome_sim::Simulation::new(local).unwrap();
+    let mut spin = dome_sim::Simulation::new(Scene::builtin("shv_0.6_spin").unwrap()).unwrap();
+    let checks = 10 * spin.scene().phase.interval;
+    for _ in 0..checks {
+        local.step().unwrap();
+        spin.step().unwrap();
+    }
+    let ratio = local.engine().time_step().unwrap() / spin.engine().time_step().unwrap();
+    eprintln!("local mass scaling 2 at the first setting: {ratio:.4} × the step");
+    // The states are the same until this check, and no mass more than
+    // doubled: no disk's limit can grow past √2 (the estimate falls with
+    // every mass), so neither can the step.
+    assert!(
+        (1.2..=2f64.sqrt() * (1.0 + 1e-12)).contains(&ratio),
+        "{ratio}"
+    );
+    let factors = local.local_mass_factors();
+    assert!(factors.iter().all(|&f| f <= 2.0 + 1e-9), "{factors:?}");
+    assert!(factors.iter().any(|&f| (f - 2.0).abs() < 1e-9));
+}
+
 #[test]
 fn four_times_the_spin_inertia_takes_root_two_times_the_soft_shv_scenes_first_step() {
     let solid = Scene::builtin("shv_0.6_soft").unwrap();
