@@ -119,6 +119,27 @@ impl Device {
         }
     }
 
+    /// The rung's colour in the chart; `None` for the scene's defaults,
+    /// drawn as a marker of their own.
+    fn colour(self) -> Option<RGBColor> {
+        Some(match self {
+            Device::MassScaling => RED,
+            Device::TimeCompression => BLUE,
+            Device::TimeStep => RGBColor(0, 150, 0),
+            Device::SofterContacts => MAGENTA,
+            Device::Skin => RGBColor(200, 130, 0),
+            Device::ParticleSize => CYAN,
+            Device::AdaptiveStep => RGBColor(120, 60, 20),
+            Device::ImplicitDashpots => RGBColor(100, 100, 100),
+            Device::LocalDamping => RGBColor(150, 0, 200),
+            Device::AdaptiveMassScaling => RGBColor(0, 90, 160),
+            Device::RotationalInertia => RGBColor(230, 90, 130),
+            Device::LocalMassScaling => RGBColor(0, 170, 150),
+            Device::ConduitWalls => RGBColor(160, 160, 0),
+            Device::SceneDefaults => return None,
+        })
+    }
+
     const ALL: [Device; 14] = [
         Device::MassScaling,
         Device::TimeCompression,
@@ -715,18 +736,11 @@ where
         .x_desc("wall time (s, one thread)")
         .y_desc("largest |error| in H and R_2D (%); failed rungs at the top, the reference at the bottom")
         .draw()?;
-    let devices = [
-        (Device::MassScaling.label(), RED),
-        (Device::TimeCompression.label(), BLUE),
-        (Device::TimeStep.label(), RGBColor(0, 150, 0)),
-        (Device::SofterContacts.label(), MAGENTA),
-        (Device::Skin.label(), RGBColor(200, 130, 0)),
-        (Device::ParticleSize.label(), CYAN),
-        (Device::AdaptiveStep.label(), RGBColor(120, 60, 20)),
-        (Device::ImplicitDashpots.label(), RGBColor(100, 100, 100)),
-        (Device::LocalDamping.label(), RGBColor(150, 0, 200)),
-        (Device::AdaptiveMassScaling.label(), RGBColor(0, 90, 160)),
-    ];
+    // Every device of the ladder but the scene's defaults (a marker of
+    // their own, below), in the order of `Device::ALL`.
+    let devices = Device::ALL
+        .iter()
+        .filter_map(|d| d.colour().map(|c| (d.label(), c)));
     let point = |o: &Outcome| {
         (
             o.wall_seconds.max(left),
@@ -820,6 +834,15 @@ where
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_device_of_the_ladder_has_a_colour_of_its_own() {
+        let colours: Vec<RGBColor> = Device::ALL.iter().filter_map(|d| d.colour()).collect();
+        assert_eq!(colours.len(), Device::ALL.len() - 1);
+        for (k, a) in colours.iter().enumerate() {
+            assert!(colours[k + 1..].iter().all(|b| b != a), "{a:?} twice");
+        }
+    }
 
     #[test]
     fn a_narrow_wall_time_axis_gets_ticks() {
