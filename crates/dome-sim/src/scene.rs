@@ -703,8 +703,8 @@ impl Scene {
     /// `shv_0.6_adaptive`, session 28), and `shv_0.6_spin` with the disks
     /// whose own step is shortest made up to twice as heavy
     /// (`shv_0.6_local_mass`: 1.28 × fewer steps than `shv_0.6_spin`, its
-    /// six-seed mean within 4.5 % of both reference seeds at 5, 10 and 23
-    /// days, session 30).
+    /// six-seed mean within 4.5 % of the reference at 5, 10 and 23 days,
+    /// both reference seeds at 5 and 10, session 30).
     pub const BUILTIN: &'static [&'static str] = &[
         "quick",
         "fig6_endogenous",

@@ -549,7 +549,7 @@ fn local_mass_scaling_takes_fewer_steps_and_keeps_the_dome_of_its_reference() {
     let fewer = steps(&reference) / steps(&scaled);
     eprintln!("local mass scaling 2: {fewer:.3} times fewer steps");
     // At most √2 × the headroom's 1.1 (the shortest limit's disk twice as
-    // heavy); at least what the heavier tenth of the disks alone would buy.
+    // heavy); measured 1.29.
     assert!(
         (1.1..=1.1 * 2f64.sqrt()).contains(&fewer),
         "{fewer} times fewer steps"
@@ -557,7 +557,7 @@ fn local_mass_scaling_takes_fewer_steps_and_keeps_the_dome_of_its_reference() {
     for sim in &scaled {
         // No disk past the bound, some lifted, and every weight the disk's
         // own: the masses' weights and the forces that carry the added
-        // ones sum to the true weights.
+        // ones sum to the disks' true weights, ρ π R² t g.
         let factors = sim.local_mass_factors();
         assert!(factors
             .iter()
@@ -569,7 +569,17 @@ fn local_mass_scaling_takes_fewer_steps_and_keeps_the_dome_of_its_reference() {
         let weight: f64 = (0..p.len())
             .map(|i| p.mass()[i] * g + p.external_force(i).y)
             .sum();
-        let true_weight: f64 = (0..p.len()).map(|i| p.mass()[i] / factors[i] * g).sum();
+        let materials = &sim.scene().materials;
+        assert_eq!(materials.core.density, materials.talus.density);
+        let true_g = g * sim.mass_scaling();
+        let true_weight: f64 = p
+            .bodies()
+            .iter()
+            .map(|b| {
+                let area = std::f64::consts::PI * b.radius * b.radius;
+                materials.core.density * area * sim.scene().thickness() * true_g
+            })
+            .sum();
         assert!(
             (weight / true_weight - 1.0).abs() < 1e-12,
             "{weight} N against {true_weight} N"

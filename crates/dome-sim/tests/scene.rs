@@ -298,8 +298,9 @@ fn the_local_mass_shv_scene_is_the_spin_one_with_disks_up_to_twice_as_heavy() {
     let ratio = local.engine().time_step().unwrap() / spin.engine().time_step().unwrap();
     eprintln!("local mass scaling 2 at the first setting: {ratio:.4} × the step");
     // The states are the same until this check, and no mass more than
-    // doubled: no disk's limit can grow past √2 (the estimate falls with
-    // every mass), so neither can the step.
+    // doubled. With no contact dashpots and the bonds' implicit (this
+    // scene's), every disk's limit grows with the masses, by exactly √2
+    // when all of them double: no limit can grow past √2, nor the step.
     assert!(
         (1.2..=2f64.sqrt() * (1.0 + 1e-12)).contains(&ratio),
         "{ratio}"
