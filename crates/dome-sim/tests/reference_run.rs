@@ -1,7 +1,7 @@
 //! The long SHV reference run is kept in `docs/reference/shv_0.6_s1e3/` as
 //! its last checkpoint and the time series written beside it, so that it
 //! outlives a working session and the next one resumes it (and its second
-//! seed, to 11.5 days, in `docs/reference/shv_0.6_s1e3_seed8/`). This checks
+//! seed, to 12 days, in `docs/reference/shv_0.6_s1e3_seed8/`). This checks
 //! that this build still reads the checkpoints and that the files belong
 //! together; a change of the checkpoint format fails here, which is the
 //! moment to carry the runs over.
