@@ -826,7 +826,39 @@ impl Engine {
     /// if the disk is so light and stiffly contacted that the step in use
     /// would be unstable for it.
     pub fn add_particle(&mut self, spec: ParticleSpec) -> Result<usize, ContactError> {
+        self.add_particle_heavier(spec, 1.0)
+    }
+
+    /// [`Engine::add_particle`] with the disk made `factor` times heavier,
+    /// its weight kept as [`Engine::scale_particle_inertia`] keeps it,
+    /// before the step in use is checked for it: a disk fed into a model
+    /// whose step a local mass scaling holds above the disk's own limit at
+    /// its own mass. The step in use is kept.
+    ///
+    /// ```
+    /// use dome_contact::{glam::DVec2, ContactLaw, ContactModel, Engine, EngineConfig, ParticleSpec, TimeStep};
+    ///
+    /// let config = EngineConfig { time_step: TimeStep::Fraction(0.9), ..EngineConfig::default() };
+    /// let mut engine = Engine::new(config, ContactModel::uniform(ContactLaw::default()).unwrap()).unwrap();
+    /// engine.add_particle(ParticleSpec::new(DVec2::ZERO, 1.0, 2500.0)).unwrap();
+    /// engine.scale_particle_inertia(0, 4.0).unwrap();
+    /// let dt = engine.resolve_time_step().unwrap();
+    /// // A twin at its own mass is refused at this step, four times heavier it enters.
+    /// let twin = ParticleSpec::new(DVec2::new(5.0, 0.0), 1.0, 2500.0);
+    /// assert!(engine.add_particle(twin).is_err());
+    /// let i = engine.add_particle_heavier(twin, 4.0).unwrap();
+    /// assert_eq!(engine.time_step(), Some(dt));
+    /// let p = engine.particles();
+    /// let weight = p.mass()[i] * engine.config().gravity + p.external_force(i);
+    /// assert!((weight - p.mass()[0] / 4.0 * engine.config().gravity).length() < 1e-9);
+    /// ```
+    pub fn add_particle_heavier(
+        &mut self,
+        spec: ParticleSpec,
+        factor: f64,
+    ) -> Result<usize, ContactError> {
         spec.validate()?;
+        positive("add_particle_heavier.factor", factor)?;
         self.model
             .check_material("particle.material", spec.material as usize)?;
         if let Some(period) = self.config.period_x {
@@ -840,6 +872,10 @@ impl Engine {
             }
         }
         let i = self.particles.push(&spec, self.config.thickness);
+        if factor != 1.0 {
+            self.particles
+                .scale_inertia_keeping_weight(i, factor, self.config.gravity);
+        }
         if let Some(dt) = self.dt {
             let critical = self.lone_critical_step(i, 0.0, 0.0, false);
             if !matches!(self.config.time_step, TimeStep::Unchecked(_))
@@ -1125,12 +1161,8 @@ impl Engine {
     pub fn scale_particle_inertia(&mut self, i: usize, factor: f64) -> Result<(), ContactError> {
         self.particles.check_index(i)?;
         positive("scale_particle_inertia.factor", factor)?;
-        let p = &mut self.particles;
-        p.external_force[i] += p.mass[i] * (1.0 - factor) * self.config.gravity;
-        p.has_loads |= p.external_force[i] != DVec2::ZERO;
-        p.mass[i] *= factor;
-        p.body[i].inv_mass /= factor;
-        p.inv_inertia[i] /= factor;
+        self.particles
+            .scale_inertia_keeping_weight(i, factor, self.config.gravity);
         self.dt = None;
         Ok(())
     }

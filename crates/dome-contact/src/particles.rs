@@ -376,6 +376,17 @@ impl Particles {
         self.len() - 1
     }
 
+    /// Particle `i`'s mass and moment of inertia times `factor`, the
+    /// weight of the difference carried by an opposing external force,
+    /// `m (1 − factor) g`, so that its weight stays its own.
+    pub(crate) fn scale_inertia_keeping_weight(&mut self, i: usize, factor: f64, gravity: DVec2) {
+        self.external_force[i] += self.mass[i] * (1.0 - factor) * gravity;
+        self.has_loads |= self.external_force[i] != DVec2::ZERO;
+        self.mass[i] *= factor;
+        self.body[i].inv_mass /= factor;
+        self.inv_inertia[i] /= factor;
+    }
+
     /// Keep the particles for which `keep[i]` is true, preserving order.
     pub(crate) fn retain(&mut self, keep: &[bool]) {
         fn filter<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {

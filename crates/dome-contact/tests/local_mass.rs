@@ -155,3 +155,41 @@ fn a_bad_factor_or_index_is_refused_by_name() {
     // Nothing changed by the refusals.
     assert_eq!(e.particles().external_force(0), DVec2::ZERO);
 }
+
+#[test]
+fn a_disk_refused_at_the_step_enters_heavier_with_its_own_weight() {
+    // The step raised past a twin's own limit by making the resting disk
+    // four times heavier: the twin is refused at its own mass, enters at
+    // four times it, at the step in use, and rests at its true weight.
+    let mut e = on_floor(1.0);
+    e.run(40_000).unwrap();
+    e.scale_particle_inertia(0, 4.0).unwrap();
+    let dt = e.resolve_time_step().unwrap();
+    let twin = ParticleSpec::new(DVec2::new(5.0, R + 0.01), R, 2500.0);
+    match e.add_particle(twin) {
+        Err(ContactError::UnstableTimeStep { requested, .. }) => assert_eq!(requested, dt),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(e.particles().len(), 1);
+    // Not heavy enough is refused too, and leaves nothing behind.
+    assert!(e.add_particle_heavier(twin, 1.1).is_err());
+    assert_eq!(e.particles().len(), 1);
+    for bad in [0.0, f64::NAN] {
+        match e.add_particle_heavier(twin, bad) {
+            Err(ContactError::InvalidValue { field, .. }) => {
+                assert_eq!(field, "add_particle_heavier.factor")
+            }
+            other => panic!("{bad}: {other:?}"),
+        }
+    }
+    let i = e.add_particle_heavier(twin, 4.0).unwrap();
+    assert_eq!(e.time_step(), Some(dt));
+    e.run(80_000).unwrap();
+    let true_weight = on_floor(1.0).particles().mass()[0] * e.config().gravity.length();
+    let overlap = R - e.particles().bodies()[i].position.y;
+    assert!(
+        (overlap / (true_weight / KN) - 1.0).abs() < 1e-6,
+        "overlap {overlap:e} m against m g / k_n = {:e} m",
+        true_weight / KN
+    );
+}

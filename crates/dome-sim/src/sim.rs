@@ -337,20 +337,22 @@ impl Simulation {
     /// back from the external force that carries the difference (dome-sim
     /// sets no other), so that checkpoints hold it with the masses.
     pub fn local_mass_factors(&self) -> Vec<f64> {
+        (0..self.engine.particles().len())
+            .map(|i| self.local_mass_factor(i))
+            .collect()
+    }
+
+    /// Disk `i`'s local mass factor, as [`Simulation::local_mass_factors`].
+    fn local_mass_factor(&self, i: usize) -> f64 {
         let p = self.engine.particles();
         let g = self.engine.config().gravity.y;
-        p.mass()
-            .iter()
-            .enumerate()
-            .map(|(i, &m)| {
-                let extra = p.external_force(i).y;
-                if extra == 0.0 || g == 0.0 {
-                    1.0
-                } else {
-                    m * g / (m * g + extra)
-                }
-            })
-            .collect()
+        let m = p.mass()[i];
+        let extra = p.external_force(i).y;
+        if extra == 0.0 || g == 0.0 {
+            1.0
+        } else {
+            m * g / (m * g + extra)
+        }
     }
 
     /// Remove the disks that fell off an end of the floor (beyond it, and
@@ -484,9 +486,47 @@ impl Simulation {
                     rotation: true,
                 });
             }
-            added.push(self.engine.add_particle(spec)?);
+            added.push(self.add_fed_disk(spec)?);
         }
         Ok(added)
+    }
+
+    /// A disk fed in: at its own mass, unless `run.local_mass_scaling`
+    /// holds the step above the limit it would have there; it is then made
+    /// as much heavier as that needs (`lift_past`), until the next setting
+    /// gives it its own factor. A scene whose fed disks pass at their own
+    /// masses is unchanged.
+    fn add_fed_disk(&mut self, spec: ParticleSpec) -> Result<usize, SimError> {
+        match self.engine.add_particle(spec) {
+            Ok(i) => Ok(i),
+            Err(e) => {
+                let factor = self.lift_past(&e, 1.0).ok_or(e)?;
+                Ok(self.engine.add_particle_heavier(spec, factor)?)
+            }
+        }
+    }
+
+    /// Under `run.local_mass_scaling = f`, the factor by which a disk now
+    /// `current` times heavier than its own mass must be made heavier
+    /// still to pass the step it was refused at (`error`, the engine's
+    /// `UnstableTimeStep` against the disk's own limit, which grows as the
+    /// root of its mass): the setting's headroom past the need, at most
+    /// `f / current`; `None` if that is less than the need, or for any
+    /// other error.
+    fn lift_past(&self, error: &dome_contact::ContactError, current: f64) -> Option<f64> {
+        let largest = self.scene.run.local_mass_scaling?;
+        let dome_contact::ContactError::UnstableTimeStep {
+            requested,
+            critical,
+            max_fraction,
+            ..
+        } = *error
+        else {
+            return None;
+        };
+        let need = (requested / (max_fraction * critical)).powi(2);
+        let factor = (LOCAL_MASS_HEADROOM.powi(2) * need).min(largest / current);
+        (factor >= need).then_some(factor)
     }
 
     /// The whole state as checkpoint bytes: a header (magic, format
@@ -735,8 +775,23 @@ impl Simulation {
             })
             .map(|(i, _)| i)
             .collect();
+        let mut lifted = false;
         for i in turn {
-            self.engine.set_material(i, TALUS)?;
+            if let Err(e) = self.engine.set_material(i, TALUS) {
+                // The talus's stiffer law under a step the local factors
+                // hold above this disk's limit: heavier, as a fed disk is.
+                // The lift unsets the step, so the rest of this check's
+                // turns are not checked one by one: the step, resolved
+                // below from the present state before the next step is
+                // taken, follows them (and the next setting lifts them).
+                let factor = self.lift_past(&e, self.local_mass_factor(i)).ok_or(e)?;
+                self.engine.scale_particle_inertia(i, factor)?;
+                self.engine.set_material(i, TALUS)?;
+                lifted = true;
+            }
+        }
+        if lifted {
+            self.engine.resolve_time_step_with(&self.bonds)?;
         }
         Ok(())
     }

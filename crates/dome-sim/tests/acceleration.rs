@@ -563,27 +563,7 @@ fn local_mass_scaling_takes_fewer_steps_and_keeps_the_dome_of_its_reference() {
             .iter()
             .all(|&f| (1.0 - 1e-9..=2.0 + 1e-9).contains(&f)));
         assert!(factors.iter().filter(|&&f| f > 1.01).count() > 10);
-        let engine = sim.engine();
-        let p = engine.particles();
-        let g = engine.config().gravity.y;
-        let weight: f64 = (0..p.len())
-            .map(|i| p.mass()[i] * g + p.external_force(i).y)
-            .sum();
-        let materials = &sim.scene().materials;
-        assert_eq!(materials.core.density, materials.talus.density);
-        let true_g = g * sim.mass_scaling();
-        let true_weight: f64 = p
-            .bodies()
-            .iter()
-            .map(|b| {
-                let area = std::f64::consts::PI * b.radius * b.radius;
-                materials.core.density * area * sim.scene().thickness() * true_g
-            })
-            .sum();
-        assert!(
-            (weight / true_weight - 1.0).abs() < 1e-12,
-            "{weight} N against {true_weight} N"
-        );
+        assert_true_weights(sim);
     }
     assert_within_the_noise(&[(
         "local mass scaling 2",
@@ -607,6 +587,55 @@ fn local_mass_scaling_takes_fewer_steps_and_keeps_the_dome_of_its_reference() {
             ..
         })
     ));
+}
+
+#[test]
+fn a_disk_fed_or_turned_past_its_limit_under_local_factors_is_made_heavier() {
+    // At f = 4 the SHV dome's step stands above the limit a disk fed in or
+    // turned to talus (a stiffer law) has at its own mass: before such
+    // disks were made heavier on the spot, both seeds of the 23-day ladder
+    // stopped with `UnstableTimeStep` at 5,673 steps (seed 7: 0.441 s
+    // against 0.364 s). Now the run goes on, no disk past f and every
+    // weight its own.
+    let mut scene = Scene::builtin("shv_0.6_local_mass").unwrap();
+    scene.set("run.local_mass_scaling", "4").unwrap();
+    let mut sim = Simulation::new(scene).unwrap();
+    for _ in 0..12_000 {
+        sim.step().unwrap();
+    }
+    let factors = sim.local_mass_factors();
+    assert!(factors
+        .iter()
+        .all(|&f| (1.0 - 1e-9..=4.0 + 1e-9).contains(&f)));
+    assert!(factors.iter().any(|&f| f > 2.0));
+    assert_true_weights(&sim);
+}
+
+/// The masses' weights and the forces that carry the local factors' added
+/// ones sum to the disks' true weights, ρ π R² t g (one density for core
+/// and talus).
+fn assert_true_weights(sim: &Simulation) {
+    let engine = sim.engine();
+    let p = engine.particles();
+    let g = engine.config().gravity.y;
+    let weight: f64 = (0..p.len())
+        .map(|i| p.mass()[i] * g + p.external_force(i).y)
+        .sum();
+    let materials = &sim.scene().materials;
+    assert_eq!(materials.core.density, materials.talus.density);
+    let true_g = g * sim.mass_scaling();
+    let true_weight: f64 = p
+        .bodies()
+        .iter()
+        .map(|b| {
+            let area = std::f64::consts::PI * b.radius * b.radius;
+            materials.core.density * area * sim.scene().thickness() * true_g
+        })
+        .sum();
+    assert!(
+        (weight / true_weight - 1.0).abs() < 1e-12,
+        "{weight} N against {true_weight} N"
+    );
 }
 
 #[test]
