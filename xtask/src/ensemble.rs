@@ -102,7 +102,7 @@ struct Row {
 }
 
 /// Mean and sample standard deviation (0 for one value).
-fn mean_sd(values: &[f64]) -> (f64, f64) {
+pub(crate) fn mean_sd(values: &[f64]) -> (f64, f64) {
     let n = values.len() as f64;
     let mean = values.iter().sum::<f64>() / n;
     if values.len() < 2 {
@@ -115,7 +115,7 @@ fn mean_sd(values: &[f64]) -> (f64, f64) {
 /// `f` of the records at `time`, linear between the records around it;
 /// `None` outside the run (a thousandth of slack at its end, for the last
 /// record's step overshoot).
-fn value_at(records: &[Record], time: f64, f: fn(&Record) -> f64) -> Option<f64> {
+pub(crate) fn value_at(records: &[Record], time: f64, f: fn(&Record) -> f64) -> Option<f64> {
     let last = records.last()?;
     if time > last.time * (1.0 + 1e-3) || time < records[0].time {
         return None;
@@ -271,20 +271,7 @@ pub fn run(args: &Args) -> Result<()> {
     let references = args
         .reference
         .iter()
-        .map(|dir| {
-            let name = dir
-                .file_name()
-                .and_then(|n| n.to_str())
-                .context("--reference: a run's directory")?;
-            let parent = dir.parent().unwrap_or(Path::new("."));
-            let run = figures::load(parent, name)?.with_context(|| {
-                format!(
-                    "--reference {}: no scene.toml and time_series.csv",
-                    dir.display()
-                )
-            })?;
-            Ok((name.to_string(), run))
-        })
+        .map(|dir| figures::load_dir(dir, "--reference"))
         .collect::<Result<Vec<_>>>()?;
     let jobs = args
         .jobs

@@ -47,6 +47,23 @@ pub fn load(dir: &Path, name: &str) -> Result<Option<Run>> {
     Ok(Some(Run { scene, records }))
 }
 
+/// A run's directory given on the command line (`scene.toml` and
+/// `time_series.csv`), with its name; `option` names the flag in errors.
+pub fn load_dir(dir: &Path, option: &str) -> Result<(String, Run)> {
+    let name = dir
+        .file_name()
+        .and_then(|n| n.to_str())
+        .with_context(|| format!("{option}: a run's directory"))?;
+    let parent = dir.parent().unwrap_or(Path::new("."));
+    let run = load(parent, name)?.with_context(|| {
+        format!(
+            "{option} {}: no scene.toml and time_series.csv",
+            dir.display()
+        )
+    })?;
+    Ok((name.to_string(), run))
+}
+
 /// The runs of `names` that exist in `dir`, in order.
 fn load_all(dir: &Path, names: &[&str]) -> Result<Vec<Run>> {
     names

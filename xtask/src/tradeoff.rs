@@ -1,17 +1,22 @@
 //! `cargo xtask tradeoff <scene>`: a ladder of accelerations from a
-//! conservative reference, each device alone, and the scene's own defaults;
-//! wall time against error in H, R_2D and τ₀ₐ, with the rungs where a
-//! device stops being stable or quasi-static marked.
+//! conservative reference, each device alone, the scene's own defaults and
+//! whole scenes; wall time against error in H, R_2D and τ₀ₐ, with the rungs
+//! where a device stops being stable or quasi-static marked. The reference
+//! is run, or read from kept runs too long to run beside the ladder (the
+//! SHV scene's paper-resolution runs: hours each).
 
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use dome_sim::bond::DashpotScheme;
+use dome_sim::metrics::DAY;
 use dome_sim::{AdaptiveMassScaling, Record, Scene, Simulation, StepControl};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
+
+use crate::figures;
 
 /// Arguments of `cargo xtask tradeoff`.
 #[derive(clap::Args)]
@@ -48,6 +53,37 @@ pub struct Args {
     /// (no runs), with this noise floor (%, from its `tradeoff.md`).
     #[arg(long)]
     replot_noise: Option<f64>,
+    /// Kept runs to hold the ladder against instead of running a
+    /// reference (comma-separated directories, each with `scene.toml` and
+    /// `time_series.csv`, e.g. `docs/reference/shv_0.6_s1e3`): their mean
+    /// over those that reached each time, their scatter the noise floor.
+    /// The devices then move from the scene itself.
+    #[arg(long, value_delimiter = ',', requires = "reference_wall")]
+    reference_runs: Vec<PathBuf>,
+    /// The kept reference's wall time (s, one thread), as its records give
+    /// it: the speed-up column and the reference's marker. Not measured
+    /// beside the ladder.
+    #[arg(long)]
+    reference_wall: Option<f64>,
+    /// Whole scenes as more rungs (comma-separated built-in names or
+    /// files), each run as it is to the ladder's duration: the presets a
+    /// default is chosen among.
+    #[arg(long, value_delimiter = ',')]
+    scenes: Vec<String>,
+    /// The comparison times (s, comma-separated); default 0.25, 0.5 and 1
+    /// of the duration. Given, the rungs keep the scene's output interval
+    /// and are read between records, linearly.
+    #[arg(long, value_delimiter = ',')]
+    at: Vec<f64>,
+    /// Read back the runs an earlier invocation into the same output
+    /// directory finished (each kept in `runs/` with its scene, series and
+    /// wall time; reused only when its scene, seed included, is the one
+    /// asked for) and run only the rest: a long ladder stopped by a crash
+    /// goes on where it was. Their wall times are those measured then. The
+    /// build is not compared: delete a run's directory in `runs/` to run
+    /// it again after a change to the code.
+    #[arg(long)]
+    reuse: bool,
 }
 
 /// The devices of the ladder, each moved alone from the reference.
@@ -373,12 +409,71 @@ fn number(x: f64) -> String {
 }
 
 /// One seed of one rung, on the calling thread.
+#[derive(Serialize, Deserialize)]
 struct Attempt {
     wall_seconds: f64,
     steps: u64,
     failure: Option<String>,
+    #[serde(deserialize_with = "nan_if_null")]
     largest_inertial_number: f64,
+    /// Kept beside, as `time_series.csv`.
+    #[serde(skip, default)]
     records: Vec<Record>,
+    /// Read back from an earlier invocation (`--reuse`), not run now.
+    #[serde(skip, default)]
+    reused: bool,
+}
+
+/// Where seed `seed` of rung `k` is kept: the rung's number and its
+/// setting, readable, in a file name.
+fn kept_attempt_dir(out: &std::path::Path, k: usize, rung: &Rung, seed: u64) -> PathBuf {
+    let slug: String = format!("{} {}", rung.device, rung.setting)
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .take(60)
+        .collect();
+    out.join("runs").join(format!("{k:02}_{slug}_seed{seed}"))
+}
+
+/// Keep an attempt in `dir`: its scene, series and the rest, so that a
+/// later `--reuse` need not run it again.
+fn keep_attempt(dir: &std::path::Path, scene: &Scene, a: &Attempt) -> Result<()> {
+    std::fs::create_dir_all(dir)?;
+    std::fs::write(dir.join("scene.toml"), scene.to_toml()?)?;
+    dome_sim::output::write_time_series(&dir.join("time_series.csv"), &a.records)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    // Written last: its presence says the other two are whole.
+    std::fs::write(dir.join("attempt.json"), serde_json::to_string_pretty(a)?)?;
+    Ok(())
+}
+
+/// The attempt kept in `dir`, if there is one and its scene is `scene`.
+fn kept_attempt(dir: &std::path::Path, scene: &Scene) -> Result<Option<Attempt>> {
+    let summary = dir.join("attempt.json");
+    if !summary.exists() {
+        return Ok(None);
+    }
+    let (Some(name), Some(parent)) = (dir.file_name().and_then(|n| n.to_str()), dir.parent())
+    else {
+        return Ok(None);
+    };
+    let Some(run) = figures::load(parent, name)? else {
+        return Ok(None);
+    };
+    if !run.scene.differences(scene)?.is_empty() {
+        return Ok(None);
+    }
+    let mut a: Attempt = serde_json::from_str(&std::fs::read_to_string(&summary)?)
+        .with_context(|| format!("{}", summary.display()))?;
+    a.records = run.records;
+    a.reused = true;
+    Ok(Some(a))
 }
 
 fn attempt(scene: &Scene) -> Attempt {
@@ -405,6 +500,7 @@ fn attempt(scene: &Scene) -> Attempt {
         failure,
         largest_inertial_number: largest,
         records,
+        reused: false,
     }
 }
 
@@ -413,17 +509,12 @@ fn attempt(scene: &Scene) -> Attempt {
 fn gather(rung: &Rung, attempts: Vec<Attempt>, times: &[f64]) -> Outcome {
     let n = attempts.len().max(1) as f64;
     let failure = attempts.iter().find_map(|a| a.failure.clone());
-    let mean = |f: &dyn Fn(&Record) -> f64, t: f64| {
-        attempts
-            .iter()
-            .filter_map(|a| nearest(&a.records, t).map(f))
-            .sum::<f64>()
-            / n
-    };
+    let runs: Vec<Vec<Record>> = attempts.iter().map(|a| a.records.clone()).collect();
+    let mean = |f: fn(&Record) -> f64, t: f64| across(&runs, t, f).map_or(f64::NAN, |s| s.mean);
     let (mean_height, mean_radius, mean_tau0a) = if failure.is_none() {
         (
-            times.iter().map(|&t| mean(&|r| r.height, t)).collect(),
-            times.iter().map(|&t| mean(&|r| r.radius_2d, t)).collect(),
+            times.iter().map(|&t| mean(|r| r.height, t)).collect(),
+            times.iter().map(|&t| mean(|r| r.radius_2d, t)).collect(),
             attempts
                 .iter()
                 .filter_map(|a| a.records.last().map(|r| r.tau0a))
@@ -455,40 +546,147 @@ fn gather(rung: &Rung, attempts: Vec<Attempt>, times: &[f64]) -> Outcome {
     }
 }
 
-/// The standard error of the reference's seed mean, relative, the largest
-/// over H and R_2D at `times`: differences below it are noise.
-fn noise_floor(reference: &Outcome, times: &[f64]) -> f64 {
-    let n = reference.records.len();
-    if n < 2 {
-        return 0.0;
-    }
-    let mut worst = 0.0f64;
-    for (k, &t) in times.iter().enumerate() {
-        for (f, mean) in [
-            (
-                &(|r: &Record| r.height) as &dyn Fn(&Record) -> f64,
-                reference.mean_height[k],
-            ),
-            (&|r: &Record| r.radius_2d, reference.mean_radius[k]),
-        ] {
-            let var = reference
-                .records
-                .iter()
-                .filter_map(|rs| nearest(rs, t).map(f))
-                .map(|x| (x - mean).powi(2))
-                .sum::<f64>()
-                / (n - 1) as f64;
-            worst = worst.max((var / n as f64).sqrt() / mean);
-        }
-    }
-    worst
+/// A quantity over runs at one time: the mean, the sample standard
+/// deviation and the count of the runs that reached it.
+struct Across {
+    mean: f64,
+    sd: f64,
+    runs: usize,
 }
 
-fn nearest(records: &[Record], time: f64) -> Option<&Record> {
-    records
+/// `f` at `time` over the runs that reached it, each read linearly between
+/// its records; `None` if none did.
+fn across(runs: &[Vec<Record>], time: f64, f: fn(&Record) -> f64) -> Option<Across> {
+    let values: Vec<f64> = runs
         .iter()
-        .min_by(|a, b| (a.time - time).abs().total_cmp(&(b.time - time).abs()))
+        .filter_map(|r| crate::ensemble::value_at(r, time, f))
+        .collect();
+    let (mean, sd) = crate::ensemble::mean_sd(&values);
+    (!values.is_empty()).then_some(Across {
+        mean,
+        sd,
+        runs: values.len(),
+    })
 }
+
+/// The standard error of the reference's seed mean, relative, the largest
+/// over H and R_2D at `times` where two or more of its runs reached them:
+/// differences below it are noise.
+fn noise_floor(reference: &Outcome, times: &[f64]) -> f64 {
+    let quantities: [fn(&Record) -> f64; 2] = [|r| r.height, |r| r.radius_2d];
+    times
+        .iter()
+        .flat_map(|&t| quantities.map(|f| across(&reference.records, t, f)))
+        .flatten()
+        .filter(|a| a.runs >= 2)
+        .map(|a| a.sd / (a.runs as f64).sqrt() / a.mean)
+        .fold(0.0, f64::max)
+}
+
+/// The reference a ladder runs: the scene at conservative settings (the
+/// mass scaling, the time compression and the step fraction given, every
+/// other acceleration device off), so that a scene which stacks devices
+/// is held against none of them. Its disks, stiffnesses and damping are
+/// the scene's.
+fn conservative(base: &Scene, args: &Args) -> Scene {
+    let mut reference = base.clone();
+    reference.run.mass_scaling = args
+        .reference_mass_scaling
+        .unwrap_or((base.run.mass_scaling / 10.0).max(1.0));
+    reference.run.time_compression = 1.0;
+    reference.run.time_step_fraction = args.reference_step_fraction;
+    reference.run.time_step_control = StepControl::Fixed;
+    reference.run.adaptive_mass_scaling = None;
+    reference.run.local_mass_scaling = None;
+    reference.run.rotational_inertia_scaling = 1.0;
+    reference.run.sleep = None;
+    reference.bonds.dashpots = DashpotScheme::Explicit;
+    reference
+}
+
+/// The rungs held against kept reference runs: each device moved alone
+/// from the scene itself, a setting equal to the scene's own left to the
+/// scene-defaults rung (run once).
+fn rungs_from_the_scene(base: &Scene, devices: &[Device]) -> Vec<Rung> {
+    let mut rungs = ladder(base, base, devices);
+    rungs.remove(0);
+    rungs.retain(|r| r.device == Device::SceneDefaults.label() || r.scene != *base);
+    rungs
+}
+
+/// The kept runs of `--reference-runs` as the ladder's reference outcome:
+/// their mean at `times` over those that reached each (an error if none
+/// did), τ₀ₐ at the ladder's end, and the wall time given.
+fn kept_reference(
+    runs: &[(String, figures::Run)],
+    wall_seconds: f64,
+    times: &[f64],
+    duration: f64,
+) -> Result<Outcome> {
+    let records: Vec<Vec<Record>> = runs.iter().map(|(_, r)| r.records.clone()).collect();
+    let mean_at = |f: fn(&Record) -> f64| -> Result<Vec<f64>> {
+        times
+            .iter()
+            .map(|&t| {
+                across(&records, t, f)
+                    .map(|a| a.mean)
+                    .with_context(|| format!("no kept reference run reaches t = {t} s"))
+            })
+            .collect()
+    };
+    let first = &runs.first().context("no kept reference runs")?.1.scene;
+    let reaches: Vec<String> = runs
+        .iter()
+        .map(|(name, run)| {
+            let end = run.records.last().map_or(0.0, |r| r.time);
+            if end < DAY {
+                format!("{name} to {end:.0} s")
+            } else {
+                format!("{name} to {:.2} d", end / DAY)
+            }
+        })
+        .collect();
+    Ok(Outcome {
+        device: "reference".to_string(),
+        setting: format!(
+            "kept: {}; R = {} m, s = {}, Δt = {} Δt_crit",
+            reaches.join(", "),
+            first.particles.radius,
+            number(first.run.mass_scaling),
+            first.run.time_step_fraction
+        ),
+        wall_seconds,
+        steps: records
+            .iter()
+            .filter_map(|r| {
+                r.iter()
+                    .take_while(|r| r.time <= duration * (1.0 + 1e-3))
+                    .last()
+            })
+            .map(|r| r.step)
+            .max()
+            .unwrap_or(0),
+        seeds: runs.len(),
+        failure: None,
+        largest_inertial_number: records
+            .iter()
+            .flatten()
+            .filter(|r| r.time <= duration * (1.0 + 1e-3))
+            .map(|r| r.inertial_number)
+            .fold(0.0, f64::max),
+        height_errors: Vec::new(),
+        radius_errors: Vec::new(),
+        tau0a_error: f64::NAN,
+        error: f64::NAN,
+        mean_height: mean_at(|r| r.height)?,
+        mean_radius: mean_at(|r| r.radius_2d)?,
+        mean_tau0a: across(&records, duration, |r| r.tau0a).map_or(f64::NAN, |a| a.mean),
+        records,
+    })
+}
+
+/// The rung label of `--scenes`.
+const WHOLE_SCENE: &str = "scene";
 
 /// Run the ladder and write the chart, the table and the JSON.
 pub fn run(args: &Args) -> Result<()> {
@@ -496,15 +694,39 @@ pub fn run(args: &Args) -> Result<()> {
     if let Some(d) = args.duration {
         base.run.duration = d;
     }
-    // Eight records per run, at the same eruption times in every rung.
-    base.run.output_interval = base.run.duration / 8.0;
-    let mut reference = base.clone();
-    reference.run.mass_scaling = args
-        .reference_mass_scaling
-        .unwrap_or((base.run.mass_scaling / 10.0).max(1.0));
-    reference.run.time_compression = 1.0;
-    reference.run.time_step_fraction = args.reference_step_fraction;
-    let rungs = ladder(&base, &reference, &args.devices);
+    let duration = base.run.duration;
+    let times: Vec<f64> = if args.at.is_empty() {
+        // Eight records per run, at the same eruption times in every rung.
+        base.run.output_interval = duration / 8.0;
+        vec![0.25 * duration, 0.5 * duration, duration]
+    } else {
+        args.at.clone()
+    };
+    if let Some(t) = times.iter().find(|&&t| !(t > 0.0 && t <= duration)) {
+        anyhow::bail!("--at {t}: a comparison time must lie in (0, {duration}] s");
+    }
+    let kept = args
+        .reference_runs
+        .iter()
+        .map(|dir| figures::load_dir(dir, "--reference-runs"))
+        .collect::<Result<Vec<_>>>()?;
+    let mut rungs = if kept.is_empty() {
+        ladder(&base, &conservative(&base, args), &args.devices)
+    } else {
+        rungs_from_the_scene(&base, &args.devices)
+    };
+    for name in &args.scenes {
+        let (mut scene, _) = crate::run::load_scene(name, &[])?;
+        scene.run.duration = duration;
+        if args.at.is_empty() {
+            scene.run.output_interval = base.run.output_interval;
+        }
+        rungs.push(Rung {
+            device: WHOLE_SCENE,
+            setting: scene.name.clone(),
+            scene,
+        });
+    }
     let out = args
         .out
         .clone()
@@ -515,16 +737,27 @@ pub fn run(args: &Args) -> Result<()> {
             serde_json::from_str(&std::fs::read_to_string(out.join("tradeoff.json"))?)?;
         return charts(&out, &base, &outcomes, noise / 100.0);
     }
+    // Checked before the runs: a kept reference that misses a time fails
+    // now, not after the ladder.
+    let kept_outcome = match (kept.is_empty(), args.reference_wall) {
+        (true, _) => None,
+        (false, Some(wall)) if wall > 0.0 && wall.is_finite() => {
+            Some(kept_reference(&kept, wall, &times, duration)?)
+        }
+        (false, Some(wall)) => {
+            anyhow::bail!("--reference-wall {wall}: a wall time in seconds, > 0")
+        }
+        (false, None) => anyhow::bail!("--reference-runs needs --reference-wall"),
+    };
     say!(
         "{}: {} rungs to {:.0} s, {} at once",
         base.name,
         rungs.len(),
-        base.run.duration,
+        duration,
         args.jobs
     );
-    let duration = base.run.duration;
-    let times = [0.25 * duration, 0.5 * duration, duration];
-    // A shared queue of (rung, seed), the reference first (the longest).
+    // A shared queue of (rung, seed), in the ladder's order: the run
+    // reference first (the longest).
     let jobs: Vec<(usize, u64)> = (0..rungs.len())
         .flat_map(|k| (0..args.seeds.max(1)).map(move |j| (k, j)))
         .collect();
@@ -533,16 +766,34 @@ pub fn run(args: &Args) -> Result<()> {
         let rung = &rungs[k];
         let mut scene = rung.scene.clone();
         scene.particles.seed = scene.particles.seed.wrapping_add(seed);
-        let a = attempt(&scene);
+        let dir = kept_attempt_dir(&out, k, rung, seed);
+        let reused = if args.reuse {
+            kept_attempt(&dir, &scene).unwrap_or_else(|e| {
+                say!("  not reused, {}: {e:#}", dir.display());
+                None
+            })
+        } else {
+            None
+        };
+        let a = reused.unwrap_or_else(|| {
+            let a = attempt(&scene);
+            if let Err(e) = keep_attempt(&dir, &scene, &a) {
+                say!("  not kept, {}: {e:#}", dir.display());
+            }
+            a
+        });
         say!(
-            "  {:<17} {:<34} seed +{seed} {:>8.1} s wall {}",
+            "  {:<17} {:<34} seed +{seed} {:>8.1} s wall{} {}",
             rung.device,
             rung.setting,
             a.wall_seconds,
+            if a.reused { " (read back)" } else { "" },
             a.failure.as_deref().unwrap_or("")
         );
         a
     })?;
+    let read_back = attempts.iter().filter(|a| a.reused).count();
+    let runs_in_all = attempts.len();
     let mut results: Vec<Vec<Attempt>> = (0..rungs.len()).map(|_| Vec::new()).collect();
     for (&(k, _), a) in jobs.iter().zip(attempts) {
         results[k].push(a);
@@ -552,6 +803,9 @@ pub fn run(args: &Args) -> Result<()> {
         .zip(&rungs)
         .map(|(attempts, rung)| gather(rung, attempts, &times))
         .collect();
+    if let Some(reference) = kept_outcome {
+        outcomes.insert(0, reference);
+    }
     anyhow::ensure!(
         outcomes[0].failure.is_none(),
         "the reference did not finish: {:?}",
@@ -588,17 +842,25 @@ pub fn run(args: &Args) -> Result<()> {
             .fold(0.0, f64::max);
     }
     let reference_wall = outcomes[0].wall_seconds;
+    let mut how = if kept.is_empty() {
+        "each device moved alone from the reference; wall times are per run, one thread, runs side by side".to_string()
+    } else {
+        "the reference is the kept runs' mean over those that reached each time, and its wall time the one recorded, not measured beside the ladder; each device moved alone from the scene; wall times of the rungs are per run, one thread, runs side by side".to_string()
+    };
+    if read_back > 0 {
+        how += &format!(
+            "; {read_back} of the {runs_in_all} runs read back from an earlier invocation (--reuse), their wall times as measured then"
+        );
+    }
+    let table = table(&base, &outcomes, reference_wall, &times, noise, &how);
     std::fs::write(
         out.join("tradeoff.json"),
         serde_json::to_string_pretty(&outcomes)?,
     )?;
-    std::fs::write(
-        out.join("tradeoff.md"),
-        table(&base, &outcomes, reference_wall, &times, noise),
-    )?;
+    std::fs::write(out.join("tradeoff.md"), &table)?;
     charts(&out, &base, &outcomes, noise)?;
     say!("wrote {}", out.display());
-    say_part!("{}", table(&base, &outcomes, reference_wall, &times, noise));
+    say_part!("{}", table);
     Ok(())
 }
 
@@ -631,6 +893,7 @@ fn table(
     reference_wall: f64,
     times: &[f64],
     noise: f64,
+    how: &str,
 ) -> String {
     let mut s = format!(
         "| device | setting | wall (s) | speed-up | H error at {} s | R_2D error | τ₀ₐ error | largest I | outcome |\n|---|---|---|---|---|---|---|---|---|\n",
@@ -671,13 +934,28 @@ fn table(
         ));
     }
     s.push_str(&format!(
-        "\nScene `{}`, to {:.0} s of eruption; each device moved alone from the reference; errors are those of the {}-seed means against the reference's, at the same eruption times; wall times are per run, one thread, runs side by side. Noise floor (standard error of the reference's seed mean, largest over H and R_2D): {:.1} %.\n",
+        "\nScene `{}`, to {:.0} s of eruption; {how}; `scene` rungs are whole scenes as they are; errors are those of the {}-seed means against the reference's, at the same eruption times. Noise floor (standard error of the reference's seed mean, largest over H and R_2D where two or more of its runs reached them): {:.1} %.\n",
         base.name,
         base.run.duration,
-        outcomes.first().map_or(0, |o| o.seeds),
+        outcomes.get(1).map_or(0, |o| o.seeds),
         100.0 * noise
     ));
     s
+}
+
+/// Why a rung stopped, in a few words for the chart.
+fn why_it_stopped(o: &Outcome) -> &'static str {
+    let why = o.failure.as_deref().unwrap_or("");
+    if why.contains("quasi-static") {
+        "not quasi-static"
+    } else if why.contains("refused") || why.contains("invalid") {
+        "refused"
+    } else if why.contains("above the stable limit") {
+        // The in-run check of the step (UnstableTimeStep).
+        "stopped: step above the limit"
+    } else {
+        "blew up"
+    }
 }
 
 /// The 1, 2, 5 × 10ᵏ in `[low, high]`: ticks for a log axis that spans
@@ -775,19 +1053,8 @@ where
         for o in line.iter().filter(|o| o.failure.is_some()) {
             let p = point(o);
             chart.draw_series(std::iter::once(Cross::new(p, 7, colour.stroke_width(3))))?;
-            let why = o.failure.as_deref().unwrap_or("");
-            let short = if why.contains("quasi-static") {
-                "not quasi-static"
-            } else if why.contains("refused") || why.contains("invalid") {
-                "refused"
-            } else if why.contains("above the stable limit") {
-                // The in-run check of the step (UnstableTimeStep).
-                "stopped: step above the limit"
-            } else {
-                "blew up"
-            };
             chart.draw_series(std::iter::once(Text::new(
-                format!("{} {short}", o.setting),
+                format!("{} {}", o.setting, why_it_stopped(o)),
                 (p.0 * 1.1, p.1 * 1.15 / 1.22f64.powi(failed)),
                 ("sans-serif", 12).into_font().color(&colour),
             )))?;
@@ -805,6 +1072,27 @@ where
             ))?
             .label("noise floor: standard error of the reference's seed mean")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    }
+    // Whole scenes (`--scenes`): squares named beside them.
+    let presets: Vec<&Outcome> = outcomes
+        .iter()
+        .filter(|o| o.device == WHOLE_SCENE)
+        .collect();
+    if !presets.is_empty() {
+        let grey = RGBColor(60, 60, 60);
+        let font = ("sans-serif", 12).into_font().color(&grey);
+        chart
+            .draw_series(presets.iter().map(|o| {
+                let name = match o.failure {
+                    None => o.setting.clone(),
+                    Some(_) => format!("{} {}", o.setting, why_it_stopped(o)),
+                };
+                EmptyElement::at(point(o))
+                    + Rectangle::new([(-5, -5), (5, 5)], grey.filled())
+                    + Text::new(name, (8, -14), font.clone())
+            }))?
+            .label("whole scenes (--scenes)")
+            .legend(move |(x, y)| Rectangle::new([(x + 5, y - 5), (x + 15, y + 5)], grey.filled()));
     }
     if let Some(d) = outcomes
         .iter()
@@ -897,6 +1185,112 @@ mod tests {
         }
     }
 
+    /// `cargo xtask tradeoff`'s own parser, for its arguments.
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: Args,
+    }
+
+    fn parse(words: &[&str]) -> Result<Args, clap::Error> {
+        use clap::Parser;
+        Cli::try_parse_from(std::iter::once("tradeoff").chain(words.iter().copied()))
+            .map(|c| c.args)
+    }
+
+    #[test]
+    fn a_scene_that_stacks_devices_is_held_against_a_reference_without_them() {
+        let base = Scene::builtin("shv_0.6_local_mass").unwrap();
+        assert!(base.run.local_mass_scaling.is_some());
+        let reference = conservative(&base, &parse(&["shv_0.6_local_mass"]).unwrap());
+        reference.validate().unwrap();
+        assert_eq!(reference.run.mass_scaling, base.run.mass_scaling / 10.0);
+        assert_eq!(reference.run.time_step_fraction, 0.25);
+        assert_eq!(reference.run.time_step_control, StepControl::Fixed);
+        assert_eq!(reference.run.local_mass_scaling, None);
+        assert_eq!(reference.run.adaptive_mass_scaling, None);
+        assert_eq!(reference.run.rotational_inertia_scaling, 1.0);
+        assert_eq!(reference.bonds.dashpots, DashpotScheme::Explicit);
+        // What is not a device stays the scene's.
+        assert_eq!(reference.particles, base.particles);
+        assert_eq!(reference.materials, base.materials);
+        // A scene with no devices keeps its reference as before.
+        let quick = Scene::builtin("quick").unwrap();
+        let mut expected = quick.clone();
+        expected.run.mass_scaling = 2.5;
+        expected.run.time_step_fraction = 0.25;
+        assert_eq!(conservative(&quick, &parse(&["quick"]).unwrap()), expected);
+    }
+
+    #[test]
+    fn a_kept_reference_needs_its_wall_time() {
+        assert!(parse(&["quick", "--reference-runs", "a,b"]).is_err());
+        let args = parse(&["quick", "--reference-runs", "a,b", "--reference-wall", "60"]).unwrap();
+        assert_eq!(
+            args.reference_runs,
+            [PathBuf::from("a"), PathBuf::from("b")]
+        );
+        let args = parse(&["quick", "--at", "450,900", "--scenes", "quick,x.toml"]).unwrap();
+        assert_eq!(args.at, [450.0, 900.0]);
+        assert_eq!(args.scenes, ["quick", "x.toml"]);
+    }
+
+    /// Against kept runs the devices move from the scene, and a setting
+    /// equal to the scene's own runs once, as its defaults.
+    #[test]
+    fn rungs_from_the_scene_run_its_own_setting_once() {
+        let base = Scene::builtin("shv_0.6_local_mass").unwrap();
+        assert_eq!(base.run.local_mass_scaling, Some(2.0));
+        let rungs = rungs_from_the_scene(&base, &[Device::LocalMassScaling, Device::SceneDefaults]);
+        let factors: Vec<Option<f64>> = rungs
+            .iter()
+            .map(|r| r.scene.run.local_mass_scaling)
+            .collect();
+        assert_eq!(factors, [Some(1.5), Some(4.0), Some(2.0)]);
+        assert_eq!(rungs[2].device, Device::SceneDefaults.label());
+        assert_eq!(rungs[2].scene, base);
+        assert!(rungs.iter().all(|r| r.device != "reference"));
+    }
+
+    fn run_of(heights: &[(f64, f64)]) -> figures::Run {
+        figures::Run {
+            scene: Scene::builtin("quick").unwrap(),
+            records: heights
+                .iter()
+                .map(|&(time, height)| Record {
+                    time,
+                    height,
+                    radius_2d: 2.0 * height,
+                    ..Default::default()
+                })
+                .collect(),
+        }
+    }
+
+    /// The kept runs' mean is over those that reached each time, and the
+    /// noise floor counts only the times two or more reached.
+    #[test]
+    fn kept_runs_are_the_reference_where_they_reached() {
+        let kept = [
+            (
+                "long".to_string(),
+                run_of(&[(0.0, 0.0), (10.0, 10.0), (20.0, 20.0)]),
+            ),
+            ("short".to_string(), run_of(&[(0.0, 0.0), (10.0, 12.0)])),
+        ];
+        let reference = kept_reference(&kept, 600.0, &[5.0, 10.0, 20.0], 20.0).unwrap();
+        assert_eq!(reference.mean_height, [5.5, 11.0, 20.0]);
+        assert_eq!(reference.mean_radius, [11.0, 22.0, 40.0]);
+        assert_eq!(reference.wall_seconds, 600.0);
+        assert_eq!(reference.seeds, 2);
+        assert!(reference.setting.contains("long to 20 s, short to 10 s"));
+        // At 5 s, 5 and 6: a standard error of 0.5 on 5.5; at 10 s, 10 and
+        // 12: 1 on 11 (both 1/11); at 20 s one run, no estimate.
+        let floor = noise_floor(&reference, &[5.0, 10.0, 20.0]);
+        assert!((floor - 1.0 / 11.0).abs() < 1e-12, "{floor}");
+        assert!(kept_reference(&kept, 600.0, &[25.0], 25.0).is_err());
+    }
+
     #[test]
     fn the_particle_size_rungs_feed_the_references_disk_area() {
         let base = Scene::builtin("shv_0.6").unwrap();
@@ -913,5 +1307,60 @@ mod tests {
         // At 3 m a row fills less than the reference's, so the fill is not
         // idle there.
         assert!(rungs[2].scene.conduit_rows().fill < 0.9 * base.conduit_rows().fill);
+    }
+
+    #[test]
+    fn a_kept_attempt_is_read_back_only_for_its_own_scene() {
+        let out = std::env::temp_dir().join(format!("dome-tradeoff-kept-{}", std::process::id()));
+        let scene = Scene::builtin("quick").unwrap();
+        let rung = Rung {
+            device: "time step",
+            setting: "0.5 × critical".to_string(),
+            scene: scene.clone(),
+        };
+        let dir = kept_attempt_dir(&out, 3, &rung, 1);
+        assert!(
+            dir.ends_with("runs/03_time_step_0.5___critical_seed1"),
+            "{dir:?}"
+        );
+        assert!(kept_attempt(&dir, &scene).unwrap().is_none());
+        let record = |time, height| Record {
+            time,
+            height,
+            radius_2d: 2.0 * height,
+            tau0a: f64::NAN,
+            ..Record::default()
+        };
+        let ran = Attempt {
+            wall_seconds: 12.5,
+            steps: 4000,
+            failure: Some("blew up".to_string()),
+            largest_inertial_number: 1e-4,
+            records: vec![record(0.0, 0.0), record(10.0, 1.25)],
+            reused: false,
+        };
+        keep_attempt(&dir, &scene, &ran).unwrap();
+        let back = kept_attempt(&dir, &scene).unwrap().unwrap();
+        assert!(back.reused);
+        assert_eq!(
+            (back.wall_seconds, back.steps, back.failure.as_deref()),
+            (12.5, 4000, Some("blew up"))
+        );
+        assert_eq!(back.largest_inertial_number, 1e-4);
+        assert_eq!(back.records.len(), 2);
+        assert_eq!(
+            (
+                back.records[1].time,
+                back.records[1].height,
+                back.records[1].radius_2d
+            ),
+            (10.0, 1.25, 2.5)
+        );
+        assert!(back.records[1].tau0a.is_nan());
+        // Another seed's (or any other setting's) scene is run again.
+        let mut other = scene.clone();
+        other.particles.seed += 1;
+        assert!(kept_attempt(&dir, &other).unwrap().is_none());
+        std::fs::remove_dir_all(&out).unwrap();
     }
 }
