@@ -45,7 +45,7 @@ fn experiments() -> impl Iterator<Item = &'static str> {
 /// The paper's experiment a scene reproduces: a coarse-disk variant
 /// (`shv_0.6_coarse`, `shv_0.6_fast` at its fastest safe setting,
 /// `shv_0.6_adaptive`, `shv_0.6_soft`, `shv_0.6_spin` or `shv_0.6_local_mass`) is held against the same
-/// references as its scene.
+/// references as its scene, and so is `fig10_tau0.6_local_mass`.
 fn experiment_of(name: &str) -> &str {
     name.strip_suffix("_coarse")
         .or_else(|| name.strip_suffix("_fast"))
@@ -218,9 +218,10 @@ pub fn report(runs: &Path, figures: &Path) -> Result<String> {
          model does **not** yet reproduce the paper's low domes; its flanks \
          stand at the talus's angle of repose, and the tables say by how \
          much. The built-in scenes run at mass scaling 10⁴, where the \
-         quasi-static guard warns; the Fig. 10 ladder (docs/speed-accuracy.md) \
-         puts the price at +46 % in H at 6 h, so part of every excess height \
-         below is the device, not the model.\n",
+         quasi-static guard warns; the Fig. 10 ladders (docs/speed-accuracy.md) \
+         put the price at +46 % and +59 % in H at 6 h, so part of every excess \
+         height below is the device, not the model (`fig10_tau0.6_local_mass` \
+         runs Fig. 10 at s = 300 for about twice the time).\n",
     );
     let mut missing = Vec::new();
     // At a glance: each run's last height against its reference.
@@ -492,6 +493,10 @@ mod tests {
         }
         assert_eq!(super::experiment_of("shv_0.9_coarse"), "shv_0.9");
         assert_eq!(super::experiment_of("fig10_tau0.6"), "fig10_tau0.6");
+        assert_eq!(
+            super::experiment_of("fig10_tau0.6_local_mass"),
+            "fig10_tau0.6"
+        );
         for name in super::experiments() {
             let paper = super::experiment_of(name);
             assert!(

@@ -670,6 +670,7 @@ impl Scene {
             "fig10_tau0.2" => include_str!("../scenes/fig10_tau0.2.toml"),
             "fig10_tau0.6" => include_str!("../scenes/fig10_tau0.6.toml"),
             "fig10_tau0.9" => include_str!("../scenes/fig10_tau0.9.toml"),
+            "fig10_tau0.6_local_mass" => include_str!("../scenes/fig10_tau0.6_local_mass.toml"),
             "fig12_radius" => include_str!("../scenes/fig12_radius.toml"),
             "shv_0.6" => include_str!("../scenes/shv_0.6.toml"),
             "shv_0.9" => include_str!("../scenes/shv_0.9.toml"),
@@ -704,7 +705,9 @@ impl Scene {
     /// whose own step is shortest made up to twice as heavy
     /// (`shv_0.6_local_mass`: 1.28 × fewer steps than `shv_0.6_spin`, its
     /// six-seed mean within 4.5 % of the reference at 5, 10 and 23 days,
-    /// both reference seeds at 5 and 10, session 30).
+    /// both reference seeds at 5 and 10, session 30), and `fig10_tau0.6`
+    /// with that scene's devices on the paper's disks and a mass scaling
+    /// of 300 instead of 10⁴ (`fig10_tau0.6_local_mass`, session 35).
     pub const BUILTIN: &'static [&'static str] = &[
         "quick",
         "fig6_endogenous",
@@ -715,6 +718,7 @@ impl Scene {
         "fig10_tau0.2",
         "fig10_tau0.6",
         "fig10_tau0.9",
+        "fig10_tau0.6_local_mass",
         "fig12_radius",
         "shv_0.6",
         "shv_0.9",

@@ -468,3 +468,58 @@ fn a_materials_restitution_reaches_its_contacts() {
         );
     }
 }
+
+/// The Fig. 10 local-mass scene is `fig10_tau0.6` at a mass scaling of 300
+/// with the SHV default's devices (session 35) and nothing else. Its
+/// extrusion starts under the quasi-static guard's warning, where the
+/// shipped s = 10⁴ starts past it; at its first setting of the local
+/// factors (the tenth phase check) its step grows past the same scene's
+/// without them by at most √2, no disk more than twice as heavy.
+#[test]
+fn the_local_mass_fig10_scene_is_fig10_at_s_300_with_the_shv_defaults_devices() {
+    let local = Scene::builtin("fig10_tau0.6_local_mass").unwrap();
+    let shipped = Scene::builtin("fig10_tau0.6").unwrap();
+    let mut stacked = shipped.clone();
+    stacked.name = local.name.clone();
+    for (path, value) in [
+        ("run.mass_scaling", "300.0"),
+        ("bonds.dashpots", "implicit"),
+        ("run.time_step_control", "adaptive"),
+        ("run.time_step_fraction", "0.96"),
+        ("run.rotational_inertia_scaling", "4.0"),
+        ("run.local_mass_scaling", "2.0"),
+    ] {
+        stacked.set(path, value).unwrap();
+    }
+    assert_eq!(stacked, local);
+
+    let warn = local.run.quasi_static.warn;
+    let mut without = local.clone();
+    without.set("run.local_mass_scaling", "1.0").unwrap();
+    let mut local = dome_sim::Simulation::new(local).unwrap();
+    let mut without = dome_sim::Simulation::new(without).unwrap();
+    let shipped = dome_sim::Simulation::new(shipped).unwrap();
+    assert!(
+        local.inertial_number() < warn,
+        "{}",
+        local.inertial_number()
+    );
+    assert!(
+        shipped.inertial_number() > warn,
+        "{}",
+        shipped.inertial_number()
+    );
+    let checks = 10 * local.scene().phase.interval;
+    for _ in 0..checks {
+        local.step().unwrap();
+        without.step().unwrap();
+    }
+    let ratio = local.engine().time_step().unwrap() / without.engine().time_step().unwrap();
+    eprintln!("fig10, local mass scaling 2 at the first setting: {ratio:.4} × the step");
+    assert!(
+        (1.2..=2f64.sqrt() * (1.0 + 1e-12)).contains(&ratio),
+        "{ratio}"
+    );
+    let factors = local.local_mass_factors();
+    assert!(factors.iter().all(|&f| f <= 2.0 + 1e-9), "{factors:?}");
+}
