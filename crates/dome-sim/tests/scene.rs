@@ -288,22 +288,31 @@ fn the_local_mass_shv_scene_is_the_spin_one_with_disks_up_to_twice_as_heavy() {
     spin.name = local.name.clone();
     spin.set("run.local_mass_scaling", "2.0").unwrap();
     assert_eq!(spin, local);
+    assert_first_local_mass_setting(local, Scene::builtin("shv_0.6_spin").unwrap());
+}
+
+/// Runs `local` (local mass scaling 2) and `without` (the same scene
+/// without it) to the first setting of the factors, the tenth phase check,
+/// and asserts that the step grew by most of `√2` and no more, no disk
+/// more than twice as heavy and some exactly twice.
+fn assert_first_local_mass_setting(local: Scene, without: Scene) {
+    let name = local.name.clone();
     let mut local = dome_sim::Simulation::new(local).unwrap();
-    let mut spin = dome_sim::Simulation::new(Scene::builtin("shv_0.6_spin").unwrap()).unwrap();
-    let checks = 10 * spin.scene().phase.interval;
+    let mut without = dome_sim::Simulation::new(without).unwrap();
+    let checks = 10 * without.scene().phase.interval;
     for _ in 0..checks {
         local.step().unwrap();
-        spin.step().unwrap();
+        without.step().unwrap();
     }
-    let ratio = local.engine().time_step().unwrap() / spin.engine().time_step().unwrap();
-    eprintln!("local mass scaling 2 at the first setting: {ratio:.4} × the step");
+    let ratio = local.engine().time_step().unwrap() / without.engine().time_step().unwrap();
+    eprintln!("{name}: local mass scaling 2 at the first setting: {ratio:.4} × the step");
     // The states are the same until this check, and no mass more than
-    // doubled. With no contact dashpots and the bonds' implicit (this
-    // scene's), every disk's limit grows with the masses, by exactly √2
+    // doubled. With no contact dashpots and the bonds' implicit (these
+    // scenes'), every disk's limit grows with the masses, by exactly √2
     // when all of them double: no limit can grow past √2, nor the step.
     assert!(
         (1.2..=2f64.sqrt() * (1.0 + 1e-12)).contains(&ratio),
-        "{ratio}"
+        "{name}: {ratio}"
     );
     let factors = local.local_mass_factors();
     assert!(factors.iter().all(|&f| f <= 2.0 + 1e-9), "{factors:?}");
@@ -474,7 +483,8 @@ fn a_materials_restitution_reaches_its_contacts() {
 /// extrusion starts under the quasi-static guard's warning, where the
 /// shipped s = 10⁴ starts past it; at its first setting of the local
 /// factors (the tenth phase check) its step grows past the same scene's
-/// without them by at most √2, no disk more than twice as heavy.
+/// without them by most of √2 and no more, no disk more than twice as
+/// heavy.
 #[test]
 fn the_local_mass_fig10_scene_is_fig10_at_s_300_with_the_shv_defaults_devices() {
     let local = Scene::builtin("fig10_tau0.6_local_mass").unwrap();
@@ -496,30 +506,12 @@ fn the_local_mass_fig10_scene_is_fig10_at_s_300_with_the_shv_defaults_devices() 
     let warn = local.run.quasi_static.warn;
     let mut without = local.clone();
     without.set("run.local_mass_scaling", "1.0").unwrap();
-    let mut local = dome_sim::Simulation::new(local).unwrap();
-    let mut without = dome_sim::Simulation::new(without).unwrap();
-    let shipped = dome_sim::Simulation::new(shipped).unwrap();
-    assert!(
-        local.inertial_number() < warn,
-        "{}",
-        local.inertial_number()
-    );
-    assert!(
-        shipped.inertial_number() > warn,
-        "{}",
-        shipped.inertial_number()
-    );
-    let checks = 10 * local.scene().phase.interval;
-    for _ in 0..checks {
-        local.step().unwrap();
-        without.step().unwrap();
-    }
-    let ratio = local.engine().time_step().unwrap() / without.engine().time_step().unwrap();
-    eprintln!("fig10, local mass scaling 2 at the first setting: {ratio:.4} × the step");
-    assert!(
-        (1.2..=2f64.sqrt() * (1.0 + 1e-12)).contains(&ratio),
-        "{ratio}"
-    );
-    let factors = local.local_mass_factors();
-    assert!(factors.iter().all(|&f| f <= 2.0 + 1e-9), "{factors:?}");
+    let at_start = |scene: &Scene| {
+        dome_sim::Simulation::new(scene.clone())
+            .unwrap()
+            .inertial_number()
+    };
+    assert!(at_start(&local) < warn, "{}", at_start(&local));
+    assert!(at_start(&shipped) > warn, "{}", at_start(&shipped));
+    assert_first_local_mass_setting(local, without);
 }
