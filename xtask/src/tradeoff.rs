@@ -459,13 +459,7 @@ fn kept_attempt(dir: &std::path::Path, scene: &Scene) -> Result<Option<Attempt>>
     if !summary.exists() {
         return Ok(None);
     }
-    let (Some(name), Some(parent)) = (dir.file_name().and_then(|n| n.to_str()), dir.parent())
-    else {
-        return Ok(None);
-    };
-    let Some(run) = figures::load(parent, name)? else {
-        return Ok(None);
-    };
+    let (_, run) = figures::load_dir(dir, "--reuse")?;
     if !run.scene.differences(scene)?.is_empty() {
         return Ok(None);
     }
@@ -646,6 +640,8 @@ fn kept_reference(
             }
         })
         .collect();
+    // The ladder's span, with the thousandth of slack `value_at` allows.
+    let in_the_ladder = |r: &&Record| r.time <= duration * (1.0 + 1e-3);
     Ok(Outcome {
         device: "reference".to_string(),
         setting: format!(
@@ -658,11 +654,7 @@ fn kept_reference(
         wall_seconds,
         steps: records
             .iter()
-            .filter_map(|r| {
-                r.iter()
-                    .take_while(|r| r.time <= duration * (1.0 + 1e-3))
-                    .last()
-            })
+            .filter_map(|r| r.iter().take_while(in_the_ladder).last())
             .map(|r| r.step)
             .max()
             .unwrap_or(0),
@@ -671,7 +663,7 @@ fn kept_reference(
         largest_inertial_number: records
             .iter()
             .flatten()
-            .filter(|r| r.time <= duration * (1.0 + 1e-3))
+            .filter(in_the_ladder)
             .map(|r| r.inertial_number)
             .fold(0.0, f64::max),
         height_errors: Vec::new(),
