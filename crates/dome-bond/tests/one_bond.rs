@@ -31,17 +31,24 @@ fn law(rheology: Rheology) -> BondLaw {
 /// Two unit disks (thickness 1 m) touching at x = 1, both driven: disk 0
 /// with `(v0, w0)`, disk 1 with `(v1, w1)`.
 fn pair(v0: DVec2, w0: f64, v1: DVec2, w1: f64, rheology: Rheology, dt: f64) -> (Engine, BondSet) {
+    pair_touching(ContactLaw::default(), [v0, v1], [w0, w1], rheology, dt)
+}
+
+/// [`pair`] with the disks' contact law `contact`.
+fn pair_touching(
+    contact: ContactLaw,
+    [v0, v1]: [DVec2; 2],
+    [w0, w1]: [f64; 2],
+    rheology: Rheology,
+    dt: f64,
+) -> (Engine, BondSet) {
     let config = EngineConfig {
         gravity: DVec2::ZERO,
         local_damping: 0.0,
         time_step: TimeStep::Unchecked(dt),
         ..EngineConfig::default()
     };
-    let mut engine = Engine::new(
-        config,
-        ContactModel::uniform(ContactLaw::default()).unwrap(),
-    )
-    .unwrap();
+    let mut engine = Engine::new(config, ContactModel::uniform(contact).unwrap()).unwrap();
     let fixed = Fixity {
         translation: true,
         rotation: true,
@@ -88,8 +95,9 @@ fn pure_tension_follows_the_spring_and_breaks_at_the_tensile_strength() {
         if bonds.is_empty() {
             break;
         }
-        // Incremental: k steps have added k v Δt of stretch.
-        let expected = -KN * area * v * DT * steps as f64;
+        // Incremental: the k-th step's force is at x(t_{k-1}), after k - 1
+        // drifts of v Δt.
+        let expected = -KN * area * v * DT * (steps - 1) as f64;
         let (force, _) = engine.forces().unwrap();
         assert!(
             (force[1].x - expected).abs() <= 1e-9 * expected.abs(),
@@ -101,8 +109,8 @@ fn pure_tension_follows_the_spring_and_breaks_at_the_tensile_strength() {
         assert!(stress < STRENGTH, "intact above the strength: {stress}");
         assert!(steps < 2000);
     }
-    // σ = k̄n v Δt k reaches 1 MPa at k = 1000.
-    assert!((1000..=1001).contains(&steps), "broke at step {steps}");
+    // σ = k̄n v Δt (k - 1) reaches 1 MPa at k = 1001.
+    assert!((1001..=1002).contains(&steps), "broke at step {steps}");
     assert_eq!(bonds.stats().broken_tension, 1);
 }
 
@@ -125,7 +133,7 @@ fn pure_shear_follows_the_spring_and_breaks_at_the_shear_strength() {
         if bonds.is_empty() {
             break;
         }
-        let expected = KS * area * v * DT * steps as f64;
+        let expected = KS * area * v * DT * (steps - 1) as f64;
         let (force, torque) = engine.forces().unwrap();
         // The bond turns by u/2R < 1e-3 rad: second-order effects below 1e-6.
         assert!(
@@ -138,8 +146,8 @@ fn pure_shear_follows_the_spring_and_breaks_at_the_shear_strength() {
         assert!((torque[1] - expected).abs() <= 1e-6 * expected);
         assert!(steps < 4000);
     }
-    // τ = k̄s v Δt k reaches 1 MPa at k = 2000.
-    assert!((1999..=2001).contains(&steps), "broke at step {steps}");
+    // τ = k̄s v Δt (k - 1) reaches 1 MPa at k = 2001.
+    assert!((2000..=2002).contains(&steps), "broke at step {steps}");
     assert_eq!(bonds.stats().broken_shear, 1);
 }
 
@@ -155,8 +163,9 @@ fn pure_bending_follows_the_beam_and_breaks_at_the_tensile_strength() {
         if bonds.is_empty() {
             break;
         }
-        // M = k̄n I Δθ with Δθ = θ₂ − θ₁ = 2 w t: the beam of modulus k̄n L.
-        let expected = KN * s.inertia * 2.0 * w * DT * steps as f64;
+        // M = k̄n I Δθ with Δθ = θ₂ − θ₁ = 2 w t (t = (k - 1) Δt at the
+        // k-th step's force): the beam of modulus k̄n L.
+        let expected = KN * s.inertia * 2.0 * w * DT * (steps - 1) as f64;
         let (_, torque) = engine.forces().unwrap();
         assert!(
             (torque[0] - expected).abs() <= 1e-9 * expected,
@@ -165,8 +174,8 @@ fn pure_bending_follows_the_beam_and_breaks_at_the_tensile_strength() {
         assert!((torque[1] + expected).abs() <= 1e-9 * expected);
         assert!(steps < 1000);
     }
-    // σ = |M| R̄ / I = 2 k̄n R̄ w Δt k reaches 1 MPa at k = 500.
-    assert!((500..=501).contains(&steps), "broke at step {steps}");
+    // σ = |M| R̄ / I = 2 k̄n R̄ w Δt (k - 1) reaches 1 MPa at k = 501.
+    assert!((501..=502).contains(&steps), "broke at step {steps}");
 }
 
 /// The steady shear force of a yielded bond sliding at `v`, at step `dt`.
@@ -236,4 +245,75 @@ fn paper_constructor_is_eq_5() {
     assert!((law.plastic_viscosity(0.5) - 1e9).abs() < 1e-3);
     assert!(BondLaw::paper(4e5, -1.0, 0.5, 6.0).is_err());
     assert!(BondLaw::paper(f64::NAN, 1e9, 0.5, 6.0).is_err());
+}
+
+#[test]
+fn a_bond_in_shear_follows_the_disks_through_changing_steps() {
+    // Disk 1 rocks across the bond (its spin held, disk 0 held), the step 4
+    // times as long while it is above the bond's axis as below, so that
+    // every change falls where it is fastest. The bond's shear force grows
+    // by k̄s A v Δt over the step the velocity moved the disk, and so holds
+    // -k̄s A y at every step; grown over the step about to be taken, it
+    // would gain k̄s A v (Δtₙ − Δtₙ₋₁) at each change, the same sign at
+    // both crossings, about 12 % of the amplitude's force per crossing.
+    // Frictionless contact: where the disks graze (the free disk's x moves
+    // by rounding) the contact pushes along the axis only.
+    let frictionless = ContactLaw {
+        friction: 0.0,
+        ..ContactLaw::default()
+    };
+    let (mut engine, mut bonds) = pair_touching(
+        frictionless,
+        [DVec2::ZERO; 2],
+        [0.0; 2],
+        Rheology::Brittle,
+        DT,
+    );
+    engine
+        .particles_mut()
+        .set_fixity(
+            1,
+            Fixity {
+                translation: false,
+                rotation: true,
+            },
+        )
+        .unwrap();
+    let area = 2.0;
+    let k = KS * area;
+    let omega = (k / engine.particles().mass()[1]).sqrt();
+    // 1 % of the shear strength's displacement.
+    let amplitude = 0.01 * STRENGTH * area / k;
+    engine
+        .particles_mut()
+        .set_velocity(1, DVec2::new(0.0, amplitude * omega))
+        .unwrap();
+    let period = std::f64::consts::TAU / omega;
+    let (long, short) = (period / 40.0, period / 160.0);
+    let mut crossings = 0;
+    while engine.time() < 20.0 * period {
+        let y = engine.particles().position(1).y;
+        engine
+            .set_time_step(TimeStep::Unchecked(if y > 0.0 { long } else { short }))
+            .unwrap();
+        engine.step_with(&mut bonds).unwrap();
+        assert_eq!(bonds.len(), 1, "the bond broke at t = {}", engine.time());
+        crossings += usize::from((engine.particles().position(1).y > 0.0) != (y > 0.0));
+        // The forces are those at the position the step started from; the
+        // bond turns by y/2R < 1e-7 rad.
+        let force = engine.forces().unwrap().0[1].y;
+        eprintln!(
+            "{:.5} {:.4e} {:.4e}",
+            engine.time(),
+            y,
+            (force + k * y) / (k * amplitude)
+        );
+        assert!(
+            (force + k * y).abs() <= 1e-4 * k * amplitude,
+            "t = {:.4} s: force {force} N at y = {y} m, not {}",
+            engine.time(),
+            -k * y
+        );
+    }
+    assert!(crossings >= 39, "{crossings} crossings in 20 periods");
 }

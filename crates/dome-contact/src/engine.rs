@@ -13,6 +13,12 @@
 //!    `x(t + Δt) = x(t) + Δt v(t + Δt/2)` (the same for rotation);
 //! 4. blow-up checks.
 //!
+//! When the step changes between steps (an adaptive step), from `Δt₋` to
+//! `Δt`, the kick is `(Δt₋ + Δt)/2` (velocity Verlet's two half kicks) and
+//! the incremental springs grow over `Δt₋`, the step the velocities moved
+//! the particles over: the scheme stays second order and the springs
+//! follow the displacements (`tests/variable_step.rs`).
+//!
 //! Work is split into contiguous parts of the particles (and their pairs),
 //! a few per worker thread so that work stealing evens them out, the same
 //! until the next neighbour build; the split changes the speed, never the
@@ -434,7 +440,11 @@ pub struct EngineView<'a> {
     pub pair_list_version: u64,
     /// Simulated time (s).
     pub time: f64,
-    /// Time step (s).
+    /// The step (s) over which the velocities the bodies hold moved them to
+    /// their positions: an incremental spring grows by `k v time_step`.
+    /// The last step's length, which is the step about to be taken unless
+    /// the step was changed between them; 0 on the first step, before
+    /// anything has moved.
     pub time_step: f64,
     /// The engine's x period (m), if periodic ([`EngineConfig::period_x`]).
     pub period_x: Option<f64>,
@@ -480,6 +490,12 @@ pub struct Engine {
     /// The pair-force buffer belongs to the current neighbour list.
     forces_valid: bool,
     dt: Option<f64>,
+    /// The length of the last step taken (s; 0 before the first, when
+    /// nothing has moved): the velocities the bodies hold moved them over
+    /// it to where they are, so incremental springs grow by `k v` times it
+    /// (it differs from the step about to be taken when the step is
+    /// changed between steps, an adaptive step).
+    last_step: f64,
     time: f64,
     steps: u64,
     stats: EngineStats,
@@ -506,6 +522,7 @@ struct EngineStateRef<'a> {
     wall_force: &'a [PairForce],
     list_stale: bool,
     dt: Option<f64>,
+    last_step: f64,
     time: f64,
     steps: u64,
     stats: EngineStats,
@@ -513,9 +530,11 @@ struct EngineStateRef<'a> {
     energy_doublings: u32,
 }
 
-/// The owned form of [`EngineStateRef`].
+/// The owned form of [`EngineStateRef`]; `L` the last step's length's
+/// form: `f64`, or `()` (nothing, in postcard) for a state written before
+/// the engine kept it ([`read_engines_without_last_step`]).
 #[derive(Deserialize)]
-struct EngineState {
+struct EngineState<L> {
     config: EngineConfig,
     model: ContactModel,
     particles: Particles,
@@ -528,11 +547,59 @@ struct EngineState {
     wall_force: Vec<PairForce>,
     list_stale: bool,
     dt: Option<f64>,
+    last_step: L,
     time: f64,
     steps: u64,
     stats: EngineStats,
     energy_last: f64,
     energy_doublings: u32,
+}
+
+/// The last step's length as a state holds it.
+trait LastStep {
+    /// The length (s) for a state of step `dt` after `steps` steps.
+    fn length(self, dt: Option<f64>, steps: u64) -> f64;
+}
+
+impl LastStep for f64 {
+    fn length(self, _: Option<f64>, _: u64) -> f64 {
+        self
+    }
+}
+
+/// Not kept (before session 36): the step in force, which was the last
+/// step's unless the step was set again after it (an adaptive step's
+/// check); 0 before the first step.
+impl LastStep for () {
+    fn length(self, dt: Option<f64>, steps: u64) -> f64 {
+        if steps == 0 {
+            0.0
+        } else {
+            dt.unwrap_or(0.0)
+        }
+    }
+}
+
+thread_local! {
+    /// Set while [`read_engines_without_last_step`] runs its reader.
+    static WITHOUT_LAST_STEP: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Run `read`, in which every [`Engine`] deserialized is read in the layout
+/// of before session 36, which did not keep the last step's length (a
+/// dome-sim checkpoint of format 5): it is taken to be the step in force,
+/// exact for a constant step. Serde hands a deserializer no context, so
+/// the layout is told to the engines read on this thread, for the length
+/// of `read` (a panic in it included).
+pub fn read_engines_without_last_step<R>(read: impl FnOnce() -> R) -> R {
+    struct Reset(bool);
+    impl Drop for Reset {
+        fn drop(&mut self) {
+            WITHOUT_LAST_STEP.with(|flag| flag.set(self.0));
+        }
+    }
+    let _reset = Reset(WITHOUT_LAST_STEP.with(|flag| flag.replace(true)));
+    read()
 }
 
 impl Serialize for Engine {
@@ -550,6 +617,7 @@ impl Serialize for Engine {
             wall_force: &self.wall_force,
             list_stale: self.list_stale,
             dt: self.dt,
+            last_step: self.last_step,
             time: self.time,
             steps: self.steps,
             // Wall-clock timers would make two checkpoints of the same
@@ -567,12 +635,22 @@ impl Serialize for Engine {
 
 impl<'de> Deserialize<'de> for Engine {
     fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        use serde::de::Error;
-        let mut s = EngineState::deserialize(deserializer)?;
+        if WITHOUT_LAST_STEP.with(std::cell::Cell::get) {
+            Self::from_state(EngineState::<()>::deserialize(deserializer)?)
+        } else {
+            Self::from_state(EngineState::<f64>::deserialize(deserializer)?)
+        }
+    }
+}
+
+impl Engine {
+    /// The engine of a checkpoint's state, checked for consistency.
+    fn from_state<L: LastStep, E: serde::de::Error>(mut s: EngineState<L>) -> Result<Self, E> {
+        let last_step = s.last_step.length(s.dt, s.steps);
         // The count the loops choose their variant by, from the flags
         // themselves (a damaged count must not leave sleepers integrated).
         s.particles.sleeping = s.particles.body.iter().filter(|b| b.asleep).count();
-        s.config.validate().map_err(D::Error::custom)?;
+        s.config.validate().map_err(E::custom)?;
         let n = s.particles.len();
         let consistent = s.history.len() == s.list.keys.len()
             && s.wall_history.len() == s.list.wall_keys.len()
@@ -585,16 +663,21 @@ impl<'de> Deserialize<'de> for Engine {
                     && s.list.position_at_build.len() == n))
             && s.model.materials() > 0;
         if !consistent {
-            return Err(D::Error::custom(
+            return Err(E::custom(
                 "engine state is inconsistent (histories or indices do not match the lists)",
             ));
+        }
+        if !(last_step.is_finite() && last_step >= 0.0) {
+            return Err(E::custom(format!(
+                "engine state is inconsistent (last step {last_step} s)"
+            )));
         }
         if !s.list_stale {
             // Indexed again from the keys, not trusted from the file: the
             // parts suit this build's thread count, and damaged indices
             // cannot send the passes out of bounds.
             if !s.list.keys_are_valid(n, s.segments.len()) {
-                return Err(D::Error::custom(
+                return Err(E::custom(
                     "engine state is inconsistent (neighbour keys unsorted or out of range)",
                 ));
             }
@@ -623,6 +706,7 @@ impl<'de> Deserialize<'de> for Engine {
             pair_list_version: 0,
             forces_valid: false,
             dt: s.dt,
+            last_step,
             time: s.time,
             steps: s.steps,
             stats: s.stats,
@@ -630,9 +714,7 @@ impl<'de> Deserialize<'de> for Engine {
             energy_doublings: s.energy_doublings,
         })
     }
-}
 
-impl Engine {
     /// An empty engine.
     pub fn new(config: EngineConfig, model: ContactModel) -> Result<Self, ContactError> {
         config.validate()?;
@@ -656,6 +738,7 @@ impl Engine {
             pair_list_version: 0,
             forces_valid: false,
             dt: None,
+            last_step: 0.0,
             time: 0.0,
             steps: 0,
             stats: EngineStats::default(),
@@ -1061,7 +1144,9 @@ impl Engine {
     }
 
     /// Change how the time step is chosen; it is resolved again (and
-    /// checked) at the next step.
+    /// checked) at the next step. The scheme stays second order across the
+    /// change (the module's docs: the kick spans half of each step, the
+    /// springs grow over the step taken).
     pub fn set_time_step(&mut self, time_step: TimeStep) -> Result<(), ContactError> {
         let config = EngineConfig {
             time_step,
@@ -1575,8 +1660,9 @@ impl Engine {
         let (dt, mut info) = self.begin_step(hook)?;
         // 2. pair forces at x(t), with the velocities of t − Δt/2; then hooks.
         let clock = std::time::Instant::now();
-        let (pass, view, force, torque) = self.split_for_hook(dt, H::ADDS_FORCES);
-        let (max_ratio, broken) = pass.run(dt);
+        let spring_step = self.last_step;
+        let (pass, view, force, torque) = self.split_for_hook(spring_step, H::ADDS_FORCES);
+        let (max_ratio, broken) = pass.run(spring_step);
         let contacts_done = std::time::Instant::now();
         if H::ADDS_FORCES {
             hook.add_forces(&view, force, torque);
@@ -1606,9 +1692,12 @@ impl Engine {
         }
         let (dt, mut info) = self.begin_step(hook)?;
         let clock = std::time::Instant::now();
-        let (pass, view, force, torque) = self.split_for_hook(dt, true);
-        let ((max_ratio, broken), ()) =
-            rayon::join(|| pass.run(dt), || hook.add_forces(&view, force, torque));
+        let spring_step = self.last_step;
+        let (pass, view, force, torque) = self.split_for_hook(spring_step, true);
+        let ((max_ratio, broken), ()) = rayon::join(
+            || pass.run(spring_step),
+            || hook.add_forces(&view, force, torque),
+        );
         info.max_overlap_ratio = max_ratio;
         info.bonds_broken += broken;
         self.stats.pair_seconds += clock.elapsed().as_secs_f64();
@@ -1616,7 +1705,8 @@ impl Engine {
     }
 
     /// The contact pass, the hook's view and its force and torque buffers:
-    /// disjoint borrows of the engine, for one step of `dt` (s). The
+    /// disjoint borrows of the engine, for a step whose velocities moved
+    /// the particles over `dt` (s, the last step's length). The
     /// buffers are zeroed for a hook that adds forces, else emptied (no
     /// stale hook forces for `forces()` to report).
     fn split_for_hook(
@@ -1685,9 +1775,13 @@ impl Engine {
     ) -> Result<StepInfo, StepError> {
         // 3. per particle: walls, sums, damping, kick to t + Δt/2, drift to t + Δt.
         let clock = std::time::Instant::now();
-        // The first kick is a half kick: the velocities a scene starts from
-        // are those of t = 0, not of −Δt/2 (as in velocity Verlet).
-        let kick = if self.steps == 0 { 0.5 * dt } else { dt };
+        // The kick from t − Δt₋/2 to t + Δt/2 spans half of each step
+        // (velocity Verlet's two half kicks), so that a step changed between
+        // steps keeps the scheme second order; for a constant step, Δt. The
+        // first is a half kick (Δt₋ = 0): the velocities a scene starts from
+        // are those of t = 0, not of −Δt/2.
+        let kick = 0.5 * (self.last_step + dt);
+        let spring_step = self.last_step;
         // A hook's implicit dashpots, one block per particle (else none).
         let n = self.particles.len();
         let damping = hook.damping().filter(|d| d.len() == n).unwrap_or(&[]);
@@ -1700,17 +1794,29 @@ impl Engine {
         };
         let extra = H::ADDS_FORCES;
         let pass = match (self.particles.sleeping() > 0, sums) {
-            (true, GATHERED) => self.sum_and_integrate::<true, GATHERED>(dt, kick, extra, damping),
-            (true, _) => {
-                self.sum_and_integrate::<true, GATHERED_IN_PARTS>(dt, kick, extra, damping)
+            (true, GATHERED) => {
+                self.sum_and_integrate::<true, GATHERED>(dt, kick, spring_step, extra, damping)
             }
+            (true, _) => self.sum_and_integrate::<true, GATHERED_IN_PARTS>(
+                dt,
+                kick,
+                spring_step,
+                extra,
+                damping,
+            ),
             (false, GATHERED) => {
-                self.sum_and_integrate::<false, GATHERED>(dt, kick, extra, damping)
+                self.sum_and_integrate::<false, GATHERED>(dt, kick, spring_step, extra, damping)
             }
-            (false, GATHERED_IN_PARTS) => {
-                self.sum_and_integrate::<false, GATHERED_IN_PARTS>(dt, kick, extra, damping)
+            (false, GATHERED_IN_PARTS) => self.sum_and_integrate::<false, GATHERED_IN_PARTS>(
+                dt,
+                kick,
+                spring_step,
+                extra,
+                damping,
+            ),
+            (false, _) => {
+                self.sum_and_integrate::<false, SCATTERED>(dt, kick, spring_step, extra, damping)
             }
-            (false, _) => self.sum_and_integrate::<false, SCATTERED>(dt, kick, extra, damping),
         };
         let (drift_max, finite) = (pass.drift, pass.finite);
         info.max_overlap_ratio = info.max_overlap_ratio.max(pass.wall_overlap_ratio);
@@ -1718,6 +1824,7 @@ impl Engine {
         self.forces_valid = true;
         self.stats.integrate_seconds += clock.elapsed().as_secs_f64();
         self.time += dt;
+        self.last_step = dt;
         self.steps += 1;
         if !finite {
             return Err(self.non_finite_error().into());
@@ -1772,10 +1879,11 @@ impl Engine {
     }
 
     /// Velocities and angular velocities at the engine's time `t`, where the
-    /// stored ones are those of `t − Δt/2`: the mean of the stored ones and
-    /// those one step ahead, which a copy of the engine computes (contacts,
-    /// gravity, loads and damping; no force hook). For outputs, not for the
-    /// loop: it costs a step and a copy.
+    /// stored ones are those of `t − Δt₋/2`: between the stored ones and
+    /// those one step ahead (of `t + Δt/2`), which a copy of the engine
+    /// computes (contacts, gravity, loads and damping; no force hook), at
+    /// `Δt₋/(Δt₋ + Δt)` of the way (the mean for a constant step). For
+    /// outputs, not for the loop: it costs a step and a copy.
     pub fn synchronized_velocities(&self) -> Result<Vec<(DVec2, f64)>, StepError> {
         if self.steps == 0 {
             // Before the first step the velocities are those of t = 0.
@@ -1788,6 +1896,7 @@ impl Engine {
         }
         let mut ahead = self.clone();
         ahead.step()?;
+        let w = self.last_step / (self.last_step + ahead.last_step);
         Ok(self
             .particles
             .body
@@ -1795,8 +1904,8 @@ impl Engine {
             .zip(&ahead.particles.body)
             .map(|(now, next)| {
                 (
-                    0.5 * (now.velocity + next.velocity),
-                    0.5 * (now.angular_velocity + next.angular_velocity),
+                    (1.0 - w) * now.velocity + w * next.velocity,
+                    (1.0 - w) * now.angular_velocity + w * next.angular_velocity,
                 )
             })
             .collect())
@@ -1925,13 +2034,17 @@ impl Engine {
     }
 
     /// The per-particle pass: total force (gravity, loads, pairs in pair
-    /// order, walls, hooks), local damping, kick and drift. Returns the
+    /// order, walls, hooks), local damping, kick and drift: `kick` and
+    /// `dt` (s) the kick's and the drift's lengths, `spring_step` (s) the
+    /// step the velocities last drifted over (the last step's), for the
+    /// wall contacts' springs. Returns the
     /// largest squared displacement since the last neighbour build and
     /// whether every position and velocity is finite.
     fn sum_and_integrate<const SLEEPERS: bool, const SUMS: u8>(
         &mut self,
         dt: f64,
         kick: f64,
+        spring_step: f64,
         with_extra: bool,
         damping: &[DampingBlock],
     ) -> PassResult {
@@ -2023,8 +2136,14 @@ impl Engine {
                     for w in walls[0] as usize..walls[1] as usize {
                         let seg = &segments[unpack(list.wall_keys[w]).1];
                         let law = &laws[body.material as usize * nm + seg.material as usize];
-                        let (c, overlap, broke) =
-                            wall_contact(body, seg, law, &mut wall_hist[w - w_base], arm_cut, dt);
+                        let (c, overlap, broke) = wall_contact(
+                            body,
+                            seg,
+                            law,
+                            &mut wall_hist[w - w_base],
+                            arm_cut,
+                            spring_step,
+                        );
                         wall_out[w - w_base] = c;
                         if overlap * worst_r > worst * body.radius {
                             (worst, worst_r) = (overlap, body.radius);
@@ -2207,7 +2326,7 @@ impl Engine {
             return None;
         }
         let p = &self.particles;
-        let dt = self.dt.unwrap_or(0.0);
+        let dt = self.last_step;
         // Positions at the force evaluation: one drift back.
         let at: Vec<DVec2> = p
             .body

@@ -58,8 +58,9 @@ mod space;
 mod wall;
 
 pub use engine::{
-    damped_step_limit, BlowUpLimits, ContactHistory, ContactPoint, DampingBlock, Engine,
-    EngineConfig, EngineStats, EngineView, ForceHook, SleepRule, StepError, StepInfo, TimeStep,
+    damped_step_limit, read_engines_without_last_step, BlowUpLimits, ContactHistory, ContactPoint,
+    DampingBlock, Engine, EngineConfig, EngineStats, EngineView, ForceHook, SleepRule, StepError,
+    StepInfo, TimeStep,
 };
 pub use error::{BlowUp, BlowUpQuantity, ContactError};
 pub use glam;

@@ -86,10 +86,12 @@ fn bond_breaks_in_shear_at_its_shear_strength() {
     let mut e = bonded_pair(DVec2::new(0.0, v));
     let dt = e.resolve_time_step().unwrap();
     let slip_at_strength = SHEAR / KS;
-    let mut slip = 0.0;
+    let mut drifted = 0.0;
     loop {
+        // A step's forces are those of the slip before its drift.
+        let slip = drifted;
         let info = e.step().unwrap();
-        slip += v * dt;
+        drifted += v * dt;
         if info.bonds_broken == 0 {
             // No Coulomb limit while bonded (μ = 0 here), the spring carries it all.
             assert!(
@@ -97,7 +99,12 @@ fn bond_breaks_in_shear_at_its_shear_strength() {
                 "held past strength: slip {slip}"
             );
             let shear_force = e.forces().unwrap().0[1].y.abs();
-            assert!(shear_force > 0.0 || slip < 1e-12);
+            // The contact turns by up to slip/2R = 1.5e-4 rad: the terms of
+            // second order in it stay below 1e-7 of the force.
+            assert!(
+                (shear_force - KS * slip).abs() <= 1e-6 * KS * slip_at_strength,
+                "shear force {shear_force} at slip {slip}"
+            );
         } else {
             assert!(
                 slip >= slip_at_strength * (1.0 - 1e-9),

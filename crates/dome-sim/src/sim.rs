@@ -16,8 +16,12 @@ use crate::scene::{Mixing, RegionMaterial, Scene, StepControl, StressReading};
 /// First bytes of a checkpoint.
 const CHECKPOINT_MAGIC: &[u8; 8] = b"DOMESIM\0";
 /// Checkpoint format; bumped when the state's layout changes (4: the
-/// engine settings gained `period_x`; 5: the bond set its dashpot scheme).
-const CHECKPOINT_VERSION: u32 = 5;
+/// engine settings gained `period_x`; 5: the bond set its dashpot scheme;
+/// 6: the engine the last step's length).
+const CHECKPOINT_VERSION: u32 = 6;
+/// Format 5, still read: its engines lack the last step's length, taken to
+/// be the step in force (exact for a constant step).
+const FORMAT_WITHOUT_LAST_STEP: u32 = 5;
 
 /// Phase checks between two settings of `run.local_mass_scaling`'s mass
 /// factors.
@@ -545,6 +549,10 @@ impl Simulation {
     /// A simulation from checkpoint bytes. Refused, with nothing loaded, if
     /// the header is not ours, the length does not match (a truncated or
     /// padded file), or the payload does not decode into a consistent state.
+    /// The format before this one (5, before session 36) is read too: its
+    /// engine did not keep the last step's length, taken to be the step in
+    /// force, so a constant-step run resumes exactly (an adaptive run's
+    /// first step after it may differ by the last change of step).
     pub fn resume(bytes: &[u8]) -> Result<Self, SimError> {
         let bad = |why: &str| SimError::Checkpoint(why.to_string());
         let header = CHECKPOINT_MAGIC.len() + 12;
@@ -558,9 +566,9 @@ impl Simulation {
             u64::from_le_bytes(b)
         };
         let version = word(m, 4) as u32;
-        if version != CHECKPOINT_VERSION {
+        if version != CHECKPOINT_VERSION && version != FORMAT_WITHOUT_LAST_STEP {
             return Err(bad(&format!(
-                "checkpoint format {version}, this build reads {CHECKPOINT_VERSION}"
+                "checkpoint format {version}, this build reads {FORMAT_WITHOUT_LAST_STEP} and {CHECKPOINT_VERSION}"
             )));
         }
         let length = word(m + 4, 8);
@@ -570,8 +578,13 @@ impl Simulation {
                 bytes.len() - header
             )));
         }
-        let sim: Simulation = postcard::from_bytes(&bytes[header..])
-            .map_err(|e| SimError::Checkpoint(e.to_string()))?;
+        let payload = &bytes[header..];
+        let sim: Simulation = if version == FORMAT_WITHOUT_LAST_STEP {
+            dome_contact::read_engines_without_last_step(|| postcard::from_bytes(payload))
+        } else {
+            postcard::from_bytes(payload)
+        }
+        .map_err(|e| SimError::Checkpoint(e.to_string()))?;
         sim.scene.validate()?;
         Ok(sim)
     }

@@ -4,7 +4,8 @@
 //! seed, to 12 days, in `docs/reference/shv_0.6_s1e3_seed8/`). This checks
 //! that this build still reads the checkpoints and that the files belong
 //! together; a change of the checkpoint format fails here, which is the
-//! moment to carry the runs over.
+//! moment to carry the runs over, or to read the old format as well (they
+//! are of format 5, which format 6 reads: `Simulation::resume`).
 #![allow(clippy::unwrap_used)]
 
 use std::path::PathBuf;
